@@ -1,0 +1,22 @@
+//! Shared data types and file formats of rdsr: the triangle mesh, its
+//! readers and writers (OFF, OBJ, PLY), validation and cleaning, topology
+//! statistics, the camera, per-object metadata and atomic output.
+
+pub mod atomic;
+pub mod camera;
+pub mod clean;
+pub mod error;
+pub mod hash;
+pub mod io;
+pub mod mesh;
+pub mod meta;
+pub mod obj;
+pub mod off;
+pub mod ply;
+pub mod polygon;
+pub mod summary;
+pub mod topology;
+
+pub use camera::{Camera, CameraRecord};
+pub use error::{MeshError, MeshErrorKind};
+pub use mesh::Mesh;
