@@ -14,6 +14,7 @@ pub mod obj;
 pub mod off;
 pub mod ply;
 pub mod polygon;
+pub mod stage;
 pub mod summary;
 pub mod topology;
 

@@ -1,0 +1,92 @@
+# rdsr: sketch-based 3D modelling data, training and inference.
+#
+#   make                      the main job on the built-in example data (data/example)
+#   make test                 all tests (Rust and the Python oracles)
+#   make <stage> COLLECTION=<zip or folder> OUT=<dir>
+#       stages: prep, views (each implies the ones before it)
+#   make bench | fuzz | fetch-psb | clean
+#
+# Each stage has one target per object (see mk/objects.mk), so `make -j2`
+# runs two objects at a time and an interrupted run resumes where it stopped.
+
+COLLECTION ?= data/example
+OUT ?= build
+CONFIG ?= configs/prep.toml
+# KEEP_GOING=1: exit 0 even when some objects failed (they are still reported).
+KEEP_GOING ?=
+CARGO ?= cargo
+BIN := target/release
+PYTHON ?= python3
+VENV := .venv
+FUZZ_SECONDS ?= 60
+
+export COLLECTION OUT CONFIG BIN
+
+KEEP := $(if $(KEEP_GOING),--keep-going,)
+BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views
+
+.PHONY: all prep views bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
+
+all: views
+
+bins:
+	$(CARGO) build --release --locked -p rdsr-prep
+
+$(BINS): bins
+
+# List the collection (objects, split, per-object make rules), then run the
+# per-object targets in a sub-make that shares this make's job slots.
+$(OUT)/objects.mk: bins FORCE
+	$(BIN)/rdsr-prep list --collection "$(COLLECTION)" --out "$(OUT)" --config "$(CONFIG)"
+
+FORCE:
+
+prep: $(OUT)/objects.mk
+	+@$(MAKE) --no-print-directory -f mk/objects.mk prep-objects
+	$(BIN)/rdsr-prep summary --out "$(OUT)" $(KEEP)
+
+views: prep
+	+@$(MAKE) --no-print-directory -f mk/objects.mk views-objects
+	$(BIN)/rdsr-views summary --out "$(OUT)" $(KEEP)
+
+# --- tests -------------------------------------------------------------------
+
+$(VENV)/.done: tests/requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --upgrade pip
+	$(VENV)/bin/pip install --quiet -r tests/requirements.txt
+	touch $@
+
+venv: $(VENV)/.done
+
+test: test-rust test-python
+
+test-rust:
+	$(CARGO) test --release --locked --workspace
+
+test-python: bins $(VENV)/.done
+	$(VENV)/bin/python -m pytest -q tests/oracle
+
+bench: bins $(VENV)/.done
+	$(VENV)/bin/python tests/bench/prep_bench.py
+
+fuzz:
+	$(CARGO) test --release --locked -p rdsr-formats --test fuzz_readers -- --ignored --nocapture
+	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-formats --test fuzz_readers -- --ignored --nocapture
+
+# Regenerate the built-in example meshes (they are committed).
+zoo:
+	$(CARGO) run --release --locked -p rdsr-data --bin rdsr-zoo -- --out data/example
+
+# The full Princeton Segmentation Benchmark from its official address.
+PSB_URL ?= https://segeval.cs.princeton.edu/public/MeshsegBenchmark-1.0.zip
+# The official archive also holds the segmentations; what we verify is every mesh in it.
+fetch-psb: data/MeshsegBenchmark-1.0.zip
+
+data/MeshsegBenchmark-1.0.zip:
+	curl -fL --retry 3 -o $@.part "$(PSB_URL)"
+	$(PYTHON) data/verify_psb.py $@.part data/psb-meshes.sha256
+	mv $@.part $@
+
+clean:
+	rm -rf "$(OUT)"

@@ -1,0 +1,244 @@
+//! Bilateral normal filtering for mesh denoising (Zheng, Fu, Au, Tai 2011,
+//! "Bilateral Normal Filtering for Mesh Denoising", the local iterative
+//! scheme of section 4): the face normals are filtered, then the vertices
+//! are moved to fit the filtered normals.
+//!
+//! Normal step (Eq. 5), `normal_iterations` times, with centroids c and
+//! areas A of the input mesh:
+//!   n_i <- normalise( sum_{j in N(i)} A_j W_s(|c_i - c_j|) W_r(|n_i - n_j|) n_j ),
+//! W_s, W_r Gaussians with sigma_s, sigma_r; N(i) = faces sharing a vertex
+//! with face i, face i included.
+//! Vertex step (Eq. 9 / Sun et al. 2007), `vertex_iterations` times:
+//!   x_v <- x_v + 1/|F_v| sum_{f in F_v} n_f (n_f . (c_f - x_v)),
+//! with the centroids c_f of the current positions.
+
+use crate::config::BilateralParams;
+use glam::DVec3;
+use rayon::prelude::*;
+use rdsr_formats::Mesh;
+use std::collections::HashMap;
+
+/// Faces around each vertex, in compressed rows.
+pub struct VertexFaces {
+    pub offsets: Vec<u32>,
+    pub faces: Vec<u32>,
+}
+
+impl VertexFaces {
+    pub fn new(mesh: &Mesh) -> Self {
+        let mut counts = vec![0u32; mesh.positions.len() + 1];
+        for f in &mesh.faces {
+            for &v in f {
+                counts[v as usize + 1] += 1;
+            }
+        }
+        for i in 1..counts.len() {
+            counts[i] += counts[i - 1];
+        }
+        let mut fill = counts.clone();
+        let mut faces = vec![0u32; *counts.last().unwrap() as usize];
+        for (fi, f) in mesh.faces.iter().enumerate() {
+            for &v in f {
+                faces[fill[v as usize] as usize] = fi as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        Self { offsets: counts, faces }
+    }
+
+    pub fn of(&self, v: usize) -> &[u32] {
+        &self.faces[self.offsets[v] as usize..self.offsets[v + 1] as usize]
+    }
+}
+
+/// Mean distance between the centroids of edge-adjacent faces (the
+/// paper's default sigma_s).
+pub fn mean_adjacent_centroid_distance(mesh: &Mesh, centroids: &[DVec3]) -> f64 {
+    let mut edge_face: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 2);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            let key = (a.min(b), a.max(b));
+            if let Some(&g) = edge_face.get(&key) {
+                sum += (centroids[fi] - centroids[g as usize]).length();
+                n += 1;
+            } else {
+                edge_face.insert(key, fi as u32);
+            }
+        }
+    }
+    if n > 0 { sum / n as f64 } else { 0.0 }
+}
+
+/// Vertex-ring neighbourhood of every face (sorted, including the face).
+fn face_neighbourhoods(mesh: &Mesh, vf: &VertexFaces) -> (Vec<u32>, Vec<u32>) {
+    let mut offsets = Vec::with_capacity(mesh.faces.len() + 1);
+    let mut nbrs = Vec::with_capacity(mesh.faces.len() * 13);
+    offsets.push(0u32);
+    let mut scratch = Vec::new();
+    for f in &mesh.faces {
+        scratch.clear();
+        for &v in f {
+            scratch.extend_from_slice(vf.of(v as usize));
+        }
+        scratch.sort_unstable();
+        scratch.dedup();
+        nbrs.extend_from_slice(&scratch);
+        offsets.push(nbrs.len() as u32);
+    }
+    (offsets, nbrs)
+}
+
+/// Smooths `mesh` (positions only; topology unchanged).
+pub fn bilateral_filter(mesh: &Mesh, p: &BilateralParams) -> Mesh {
+    if mesh.faces.is_empty() {
+        return mesh.clone();
+    }
+    let vf = VertexFaces::new(mesh);
+    let centroids = mesh.face_centroids();
+    let areas = mesh.face_areas();
+    let mut normals = mesh.face_normals();
+    let sigma_s = p.sigma_s_factor * mean_adjacent_centroid_distance(mesh, &centroids);
+    let (offsets, nbrs) = face_neighbourhoods(mesh, &vf);
+    // Area times spatial weight is fixed during the normal iterations.
+    let inv2s2 = if sigma_s > 0.0 { 1.0 / (2.0 * sigma_s * sigma_s) } else { 0.0 };
+    let (centroids, areas) = (&centroids, &areas);
+    let spatial: Vec<f64> = (0..mesh.faces.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
+            let ci = centroids[i];
+            let nbrs = &nbrs;
+            nbrs[a..b].iter().map(move |&j| {
+                let d2 = (ci - centroids[j as usize]).length_squared();
+                areas[j as usize] * (-d2 * inv2s2).exp()
+            })
+        })
+        .collect();
+    let inv2r2 = 1.0 / (2.0 * p.sigma_r * p.sigma_r);
+    for _ in 0..p.normal_iterations {
+        normals = (0..mesh.faces.len())
+            .into_par_iter()
+            .map(|i| {
+                let ni = normals[i];
+                if ni == DVec3::ZERO {
+                    return ni;
+                }
+                let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
+                let mut sum = DVec3::ZERO;
+                for k in a..b {
+                    let nj = normals[nbrs[k] as usize];
+                    let w = spatial[k] * (-(ni - nj).length_squared() * inv2r2).exp();
+                    sum += w * nj;
+                }
+                let s = sum.normalize_or_zero();
+                if s == DVec3::ZERO { ni } else { s }
+            })
+            .collect();
+    }
+    let mut positions = mesh.positions.clone();
+    for _ in 0..p.vertex_iterations {
+        let cur = Mesh { positions, faces: mesh.faces.clone() };
+        let c = cur.face_centroids();
+        positions = (0..cur.positions.len())
+            .into_par_iter()
+            .map(|v| {
+                let x = cur.positions[v];
+                let fs = vf.of(v);
+                if fs.is_empty() {
+                    return x;
+                }
+                let mut d = DVec3::ZERO;
+                for &f in fs {
+                    let n = normals[f as usize];
+                    d += n * n.dot(c[f as usize] - x);
+                }
+                x + d / fs.len() as f64
+            })
+            .collect();
+    }
+    Mesh { positions, faces: mesh.faces.clone() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> BilateralParams {
+        BilateralParams { sigma_s_factor: 1.0, sigma_r: 0.35, normal_iterations: 10, vertex_iterations: 10 }
+    }
+
+    /// A cube of `n x n` quads per side, each split in two triangles.
+    pub fn grid_cube(n: usize) -> Mesh {
+        let mut positions = Vec::new();
+        let mut index = HashMap::new();
+        let mut faces = Vec::new();
+        let mut vid = |p: DVec3, positions: &mut Vec<DVec3>| -> u32 {
+            let key = ((p * n as f64 * 2.0).round().as_ivec3().to_array()).map(|x| x as i64);
+            *index.entry(key).or_insert_with(|| {
+                positions.push(p);
+                positions.len() as u32 - 1
+            })
+        };
+        for axis in 0..3 {
+            for sign in [-1.0, 1.0] {
+                let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+                for i in 0..n {
+                    for j in 0..n {
+                        let corner = |a: usize, b: usize| {
+                            let mut p = [0.0; 3];
+                            p[axis] = sign;
+                            p[u] = -1.0 + 2.0 * a as f64 / n as f64;
+                            p[v] = -1.0 + 2.0 * b as f64 / n as f64;
+                            DVec3::from_array(p)
+                        };
+                        let q = [corner(i, j), corner(i + 1, j), corner(i + 1, j + 1), corner(i, j + 1)];
+                        let ids: Vec<u32> = q.iter().map(|p| vid(*p, &mut positions)).collect();
+                        if sign > 0.0 {
+                            faces.push([ids[0], ids[1], ids[2]]);
+                            faces.push([ids[0], ids[2], ids[3]]);
+                        } else {
+                            faces.push([ids[0], ids[2], ids[1]]);
+                            faces.push([ids[0], ids[3], ids[2]]);
+                        }
+                    }
+                }
+            }
+        }
+        Mesh::new(positions, faces)
+    }
+
+    #[test]
+    fn flat_and_cube_are_fixed_points() {
+        // A clean cube's faces already agree with their normals; across a
+        // 90 degree crease the range weight is 3e-4, so vertices move by
+        // less than 1e-3 (the cube's side is 2): the creases stay sharp.
+        let m = grid_cube(6);
+        assert_eq!(rdsr_formats::topology::topology(&m).genus, Some(0));
+        let s = bilateral_filter(&m, &params());
+        let max = m.positions.iter().zip(&s.positions).map(|(a, b)| (*a - *b).length()).fold(0.0, f64::max);
+        assert!(max < 1e-3, "moved {max}");
+    }
+
+    #[test]
+    fn denoises_a_noisy_cube() {
+        let clean = grid_cube(10);
+        let mut noisy = clean.clone();
+        // Deterministic noise along the face-plane normal of each vertex's largest axis.
+        for (i, p) in noisy.positions.iter_mut().enumerate() {
+            let h = ((i as u64).wrapping_mul(0x9E3779B97F4A7C15) >> 40) as f64 / (1u64 << 24) as f64 - 0.5;
+            let axis = p.abs().max_position();
+            let mut d = DVec3::ZERO;
+            d[axis] = p[axis].signum();
+            *p += d * h * 0.04;
+        }
+        let err = |m: &Mesh| {
+            let (a, b) = (m.face_normals(), clean.face_normals());
+            a.iter().zip(&b).map(|(x, y)| x.dot(*y).clamp(-1.0, 1.0).acos().to_degrees()).sum::<f64>() / a.len() as f64
+        };
+        let before = err(&noisy);
+        let after = err(&bilateral_filter(&noisy, &params()));
+        assert!(after < before * 0.3, "before {before} after {after}");
+    }
+}

@@ -1,0 +1,69 @@
+//! `rdsr-prep`: list a mesh collection, split it, and prepare every object
+//! (normalised level 0 and two bilateral-filtered levels, plus metadata).
+
+use clap::{Parser, Subcommand};
+use rdsr_prep::cli::{self, RunArgs};
+use rdsr_prep::config::PrepConfig;
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(version, about = "Prepare a mesh collection: normalise, split, smooth (3 levels per object)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// List the collection and assign splits (OUT/objects.json, split.json, objects.mk).
+    List {
+        /// Princeton zip, Princeton folder, folder of category folders, or folder with categories.tsv.
+        #[arg(long)]
+        collection: PathBuf,
+        #[arg(long, default_value = "build")]
+        out: PathBuf,
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Prepare objects (all, or those selected) and write summary/prep.json.
+    Run {
+        #[arg(long)]
+        collection: PathBuf,
+        #[command(flatten)]
+        args: RunArgs,
+    },
+    /// Rewrite summary/prep.json from the outputs on disk.
+    Summary {
+        #[arg(long, default_value = "build")]
+        out: PathBuf,
+        #[arg(long)]
+        keep_going: bool,
+    },
+}
+
+fn main() {
+    let code = match run() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("rdsr-prep: error: {e:#}");
+            2
+        }
+    };
+    std::process::exit(code);
+}
+
+fn run() -> anyhow::Result<i32> {
+    match Cli::parse().cmd {
+        Cmd::List { collection, out, config } => {
+            let cfg = PrepConfig::load_or_default(config.as_deref())?;
+            let l = cli::list(&collection, &out, &cfg)?;
+            println!("listed {} objects ({} rejected) -> {}", l.objects.len(), l.rejected.len(), out.join("objects.json").display());
+            Ok(0)
+        }
+        Cmd::Run { collection, args } => cli::prep_run(&collection, &args),
+        Cmd::Summary { out, keep_going } => {
+            let list = rdsr_formats::stage::ObjectList::read(&out).map_err(anyhow::Error::msg)?;
+            cli::summary("prep", &out, &list, &[], 0.0, keep_going)
+        }
+    }
+}
