@@ -71,10 +71,21 @@ pub fn mean_adjacent_centroid_distance(mesh: &Mesh, centroids: &[DVec3]) -> f64 
     if n > 0 { sum / n as f64 } else { 0.0 }
 }
 
-/// Vertex-ring neighbourhood of every face (sorted, including the face).
-fn face_neighbourhoods(mesh: &Mesh, vf: &VertexFaces) -> (Vec<u32>, Vec<u32>) {
-    let mut offsets = Vec::with_capacity(mesh.faces.len() + 1);
-    let mut nbrs = Vec::with_capacity(mesh.faces.len() * 13);
+/// Vertex-ring neighbourhood of every face (sorted, including the face),
+/// in compressed rows, with for each entry the index of its unordered face
+/// pair so that the symmetric range weight is computed once per pair.
+struct Neighbourhoods {
+    offsets: Vec<u32>,
+    faces: Vec<u32>,
+    pair: Vec<u32>,
+    /// The (i, j), i <= j, of every pair.
+    pairs: Vec<(u32, u32)>,
+}
+
+fn face_neighbourhoods(mesh: &Mesh, vf: &VertexFaces) -> Neighbourhoods {
+    let nf = mesh.faces.len();
+    let mut offsets = Vec::with_capacity(nf + 1);
+    let mut faces = Vec::with_capacity(nf * 13);
     offsets.push(0u32);
     let mut scratch = Vec::new();
     for f in &mesh.faces {
@@ -84,40 +95,128 @@ fn face_neighbourhoods(mesh: &Mesh, vf: &VertexFaces) -> (Vec<u32>, Vec<u32>) {
         }
         scratch.sort_unstable();
         scratch.dedup();
-        nbrs.extend_from_slice(&scratch);
-        offsets.push(nbrs.len() as u32);
+        faces.extend_from_slice(&scratch);
+        offsets.push(faces.len() as u32);
     }
-    (offsets, nbrs)
+    // Pair ids: the entry (i, j) with i <= j creates the pair; (j, i) finds it
+    // by binary search in row j's sorted neighbours.
+    let mut pair = vec![u32::MAX; faces.len()];
+    let mut pairs = Vec::with_capacity(faces.len() / 2 + nf);
+    for i in 0..nf {
+        for k in offsets[i] as usize..offsets[i + 1] as usize {
+            let j = faces[k] as usize;
+            if i <= j {
+                pair[k] = pairs.len() as u32;
+                pairs.push((i as u32, j as u32));
+            }
+        }
+    }
+    for i in 0..nf {
+        for k in offsets[i] as usize..offsets[i + 1] as usize {
+            let j = faces[k] as usize;
+            if i > j {
+                let row = &faces[offsets[j] as usize..offsets[j + 1] as usize];
+                let pos = row.binary_search(&(i as u32)).expect("vertex-ring adjacency is symmetric");
+                pair[k] = pair[offsets[j] as usize + pos];
+            }
+        }
+    }
+    Neighbourhoods { offsets, faces, pair, pairs }
 }
 
-/// Smooths `mesh` (positions only; topology unchanged).
+/// e^x for x <= 0, to about 1e-15 relative: x = k ln 2 + r, |r| <= ln2/2,
+/// e^r by its Taylor series to degree 12. Written out because the filter
+/// spends most of its time here and libm's `exp` is both slower and not
+/// guaranteed bit-identical across platforms; this is.
+#[inline]
+fn exp_neg(x: f64) -> f64 {
+    let x = x.max(-700.0);
+    let k = (x * std::f64::consts::LOG2_E).round();
+    let r = x - k * std::f64::consts::LN_2;
+    let mut p = 1.0 / 479001600.0; // 1/12!
+    for d in [39916800.0, 3628800.0, 362880.0, 40320.0, 5040.0, 720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
+        p = p * r + 1.0 / d;
+    }
+    p * f64::from_bits(((k as i64 + 1023) as u64) << 52)
+}
+
+/// Moves back to `prev` the vertices of every face whose orientation the
+/// update `next` reversed (cross products pointing apart), repeating until
+/// no face is reversed: the vertex step can fold thin or sliver triangles
+/// over, which would ruin normal maps and contours. Returns how many
+/// vertex moves were undone.
+fn undo_flips(mesh: &Mesh, prev: &[DVec3], next: &mut [DVec3]) -> usize {
+    let cross = |p: &[DVec3], f: &[u32; 3]| {
+        let (a, b, c) = (p[f[0] as usize], p[f[1] as usize], p[f[2] as usize]);
+        (b - a).cross(c - a)
+    };
+    let mut undone = 0;
+    loop {
+        let flipped: Vec<usize> = (0..mesh.faces.len())
+            .into_par_iter()
+            .filter(|&f| cross(next, &mesh.faces[f]).dot(cross(prev, &mesh.faces[f])) <= 0.0 && cross(prev, &mesh.faces[f]) != DVec3::ZERO)
+            .collect();
+        let mut changed = false;
+        for f in flipped {
+            for &v in &mesh.faces[f] {
+                if next[v as usize] != prev[v as usize] {
+                    next[v as usize] = prev[v as usize];
+                    undone += 1;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            return undone;
+        }
+    }
+}
+
+/// Smooths `mesh` (positions only; topology unchanged): `outer_iterations`
+/// rounds, each re-reading the face normals, centroids and areas of the
+/// current positions, filtering the normals `normal_iterations` times and
+/// fitting the vertices `vertex_iterations` times. Re-reading the geometry
+/// each round keeps the normal field close to one a surface can realise,
+/// which a single long run of normal iterations does not on coarse meshes.
 pub fn bilateral_filter(mesh: &Mesh, p: &BilateralParams) -> Mesh {
     if mesh.faces.is_empty() {
         return mesh.clone();
     }
     let vf = VertexFaces::new(mesh);
+    let nb = face_neighbourhoods(mesh, &vf);
+    let mut current = mesh.clone();
+    for _ in 0..p.outer_iterations {
+        let normals = filter_normals(&current, &nb, p);
+        current.positions = fit_vertices(&current, &vf, &normals, p.vertex_iterations);
+    }
+    current
+}
+
+/// The normal step (Eq. 5) on the geometry of `mesh`.
+fn filter_normals(mesh: &Mesh, nb: &Neighbourhoods, p: &BilateralParams) -> Vec<DVec3> {
     let centroids = mesh.face_centroids();
     let areas = mesh.face_areas();
     let mut normals = mesh.face_normals();
     let sigma_s = p.sigma_s_factor * mean_adjacent_centroid_distance(mesh, &centroids);
-    let (offsets, nbrs) = face_neighbourhoods(mesh, &vf);
     // Area times spatial weight is fixed during the normal iterations.
     let inv2s2 = if sigma_s > 0.0 { 1.0 / (2.0 * sigma_s * sigma_s) } else { 0.0 };
-    let (centroids, areas) = (&centroids, &areas);
     let spatial: Vec<f64> = (0..mesh.faces.len())
         .into_par_iter()
         .flat_map_iter(|i| {
-            let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
-            let ci = centroids[i];
-            let nbrs = &nbrs;
-            nbrs[a..b].iter().map(move |&j| {
-                let d2 = (ci - centroids[j as usize]).length_squared();
-                areas[j as usize] * (-d2 * inv2s2).exp()
+            let (centroids, areas) = (&centroids, &areas);
+            (nb.offsets[i] as usize..nb.offsets[i + 1] as usize).map(move |k| {
+                let j = nb.faces[k] as usize;
+                areas[j] * exp_neg(-(centroids[i] - centroids[j]).length_squared() * inv2s2)
             })
         })
         .collect();
     let inv2r2 = 1.0 / (2.0 * p.sigma_r * p.sigma_r);
     for _ in 0..p.normal_iterations {
+        let range: Vec<f64> = nb
+            .pairs
+            .par_iter()
+            .map(|&(i, j)| exp_neg(-(normals[i as usize] - normals[j as usize]).length_squared() * inv2r2))
+            .collect();
         normals = (0..mesh.faces.len())
             .into_par_iter()
             .map(|i| {
@@ -125,26 +224,33 @@ pub fn bilateral_filter(mesh: &Mesh, p: &BilateralParams) -> Mesh {
                 if ni == DVec3::ZERO {
                     return ni;
                 }
-                let (a, b) = (offsets[i] as usize, offsets[i + 1] as usize);
                 let mut sum = DVec3::ZERO;
-                for k in a..b {
-                    let nj = normals[nbrs[k] as usize];
-                    let w = spatial[k] * (-(ni - nj).length_squared() * inv2r2).exp();
-                    sum += w * nj;
+                for k in nb.offsets[i] as usize..nb.offsets[i + 1] as usize {
+                    let w = spatial[k] * range[nb.pair[k] as usize];
+                    sum += w * normals[nb.faces[k] as usize];
                 }
                 let s = sum.normalize_or_zero();
                 if s == DVec3::ZERO { ni } else { s }
             })
             .collect();
     }
+    normals
+}
+
+/// The vertex step (Sun et al. 2007) towards the planes of `normals`,
+/// with reversed faces undone after each iteration.
+fn fit_vertices(mesh: &Mesh, vf: &VertexFaces, normals: &[DVec3], iterations: u32) -> Vec<DVec3> {
     let mut positions = mesh.positions.clone();
-    for _ in 0..p.vertex_iterations {
-        let cur = Mesh { positions, faces: mesh.faces.clone() };
-        let c = cur.face_centroids();
-        positions = (0..cur.positions.len())
+    for _ in 0..iterations {
+        let c: Vec<DVec3> = mesh
+            .faces
+            .par_iter()
+            .map(|f| (positions[f[0] as usize] + positions[f[1] as usize] + positions[f[2] as usize]) / 3.0)
+            .collect();
+        let mut next: Vec<DVec3> = (0..positions.len())
             .into_par_iter()
             .map(|v| {
-                let x = cur.positions[v];
+                let x = positions[v];
                 let fs = vf.of(v);
                 if fs.is_empty() {
                     return x;
@@ -157,8 +263,10 @@ pub fn bilateral_filter(mesh: &Mesh, p: &BilateralParams) -> Mesh {
                 x + d / fs.len() as f64
             })
             .collect();
+        undo_flips(mesh, &positions, &mut next);
+        positions = next;
     }
-    Mesh { positions, faces: mesh.faces.clone() }
+    positions
 }
 
 #[cfg(test)]
@@ -166,7 +274,7 @@ mod tests {
     use super::*;
 
     fn params() -> BilateralParams {
-        BilateralParams { sigma_s_factor: 1.0, sigma_r: 0.35, normal_iterations: 10, vertex_iterations: 10 }
+        BilateralParams { sigma_s_factor: 1.0, sigma_r: 0.35, outer_iterations: 2, normal_iterations: 4, vertex_iterations: 10 }
     }
 
     /// A cube of `n x n` quads per side, each split in two triangles.
@@ -207,6 +315,17 @@ mod tests {
             }
         }
         Mesh::new(positions, faces)
+    }
+
+    #[test]
+    fn exp_matches_std() {
+        let mut worst = 0.0f64;
+        for i in 0..100_000 {
+            let x = -(i as f64) * 1e-3;
+            worst = worst.max((exp_neg(x) - x.exp()).abs() / x.exp());
+        }
+        assert!(worst < 1e-14, "{worst}");
+        assert_eq!(exp_neg(-1e9), exp_neg(-700.0));
     }
 
     #[test]

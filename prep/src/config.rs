@@ -22,6 +22,8 @@ pub struct BilateralParams {
     pub sigma_s_factor: f64,
     /// Range sigma on |n_i - n_j|.
     pub sigma_r: f64,
+    /// Rounds of (normal filtering, vertex fitting) on the current geometry.
+    pub outer_iterations: u32,
     pub normal_iterations: u32,
     pub vertex_iterations: u32,
 }
