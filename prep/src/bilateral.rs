@@ -53,22 +53,9 @@ impl VertexFaces {
 
 /// Mean distance between the centroids of edge-adjacent faces (the
 /// paper's default sigma_s).
-pub fn mean_adjacent_centroid_distance(mesh: &Mesh, centroids: &[DVec3]) -> f64 {
-    let mut edge_face: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 2);
-    let (mut sum, mut n) = (0.0, 0usize);
-    for (fi, f) in mesh.faces.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (f[k], f[(k + 1) % 3]);
-            let key = (a.min(b), a.max(b));
-            if let Some(&g) = edge_face.get(&key) {
-                sum += (centroids[fi] - centroids[g as usize]).length();
-                n += 1;
-            } else {
-                edge_face.insert(key, fi as u32);
-            }
-        }
-    }
-    if n > 0 { sum / n as f64 } else { 0.0 }
+fn mean_adjacent_centroid_distance(pairs: &[(u32, u32)], centroids: &[DVec3]) -> f64 {
+    let sum: f64 = pairs.iter().map(|&(i, j)| (centroids[i as usize] - centroids[j as usize]).length()).sum();
+    if pairs.is_empty() { 0.0 } else { sum / pairs.len() as f64 }
 }
 
 /// Vertex-ring neighbourhood of every face (sorted, including the face),
@@ -80,6 +67,10 @@ struct Neighbourhoods {
     pair: Vec<u32>,
     /// The (i, j), i <= j, of every pair.
     pairs: Vec<(u32, u32)>,
+    /// Row (face i) of every entry.
+    row_of: Vec<u32>,
+    /// Edge-adjacent face pairs, for sigma_s.
+    edge_pairs: Vec<(u32, u32)>,
 }
 
 fn face_neighbourhoods(mesh: &Mesh, vf: &VertexFaces) -> Neighbourhoods {
@@ -121,7 +112,27 @@ fn face_neighbourhoods(mesh: &Mesh, vf: &VertexFaces) -> Neighbourhoods {
             }
         }
     }
-    Neighbourhoods { offsets, faces, pair, pairs }
+    let row_of = (0..nf).flat_map(|i| std::iter::repeat_n(i as u32, (offsets[i + 1] - offsets[i]) as usize)).collect();
+    Neighbourhoods { offsets, faces, pair, pairs, row_of, edge_pairs: edge_adjacent_pairs(mesh) }
+}
+
+/// Pairs of faces sharing an edge (each pair once).
+fn edge_adjacent_pairs(mesh: &Mesh) -> Vec<(u32, u32)> {
+    let mut edge_face: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 2);
+    let mut pairs = Vec::with_capacity(mesh.faces.len() * 3 / 2);
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            let key = (a.min(b), a.max(b));
+            match edge_face.get(&key) {
+                Some(&g) => pairs.push((g, fi as u32)),
+                None => {
+                    edge_face.insert(key, fi as u32);
+                }
+            }
+        }
+    }
+    pairs
 }
 
 /// e^x for x <= 0, to about 1e-15 relative: x = k ln 2 + r, |r| <= ln2/2,
@@ -131,7 +142,9 @@ fn face_neighbourhoods(mesh: &Mesh, vf: &VertexFaces) -> Neighbourhoods {
 #[inline]
 fn exp_neg(x: f64) -> f64 {
     let x = x.max(-700.0);
-    let k = (x * std::f64::consts::LOG2_E).round();
+    // Round to nearest by the 1.5 * 2^52 trick (|x log2 e| < 2^51): exact and branch-free.
+    const SHIFT: f64 = 6755399441055744.0;
+    let k = (x * std::f64::consts::LOG2_E + SHIFT) - SHIFT;
     let r = x - k * std::f64::consts::LN_2;
     let mut p = 1.0 / 479001600.0; // 1/12!
     for d in [39916800.0, 3628800.0, 362880.0, 40320.0, 5040.0, 720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
@@ -154,7 +167,11 @@ fn undo_flips(mesh: &Mesh, prev: &[DVec3], next: &mut [DVec3]) -> usize {
     loop {
         let flipped: Vec<usize> = (0..mesh.faces.len())
             .into_par_iter()
-            .filter(|&f| cross(next, &mesh.faces[f]).dot(cross(prev, &mesh.faces[f])) <= 0.0 && cross(prev, &mesh.faces[f]) != DVec3::ZERO)
+            .with_min_len(4096)
+            .filter(|&f| {
+                let before = cross(prev, &mesh.faces[f]);
+                before != DVec3::ZERO && cross(next, &mesh.faces[f]).dot(before) <= 0.0
+            })
             .collect();
         let mut changed = false;
         for f in flipped {
@@ -172,69 +189,100 @@ fn undo_flips(mesh: &Mesh, prev: &[DVec3], next: &mut [DVec3]) -> usize {
     }
 }
 
-/// Smooths `mesh` (positions only; topology unchanged): `outer_iterations`
-/// rounds, each re-reading the face normals, centroids and areas of the
-/// current positions, filtering the normals `normal_iterations` times and
-/// fitting the vertices `vertex_iterations` times. Re-reading the geometry
-/// each round keeps the normal field close to one a surface can realise,
-/// which a single long run of normal iterations does not on coarse meshes.
+/// A mesh prepared for filtering: its adjacency, face areas and centroid
+/// distances, shared by the smoothing levels.
+pub struct BilateralFilter<'a> {
+    mesh: &'a Mesh,
+    vf: VertexFaces,
+    nb: Neighbourhoods,
+    /// A_j and |c_i - c_j|^2 of every neighbourhood entry, from the input mesh.
+    area: Vec<f64>,
+    dist2: Vec<f64>,
+    mean_adjacent_distance: f64,
+}
+
+impl<'a> BilateralFilter<'a> {
+    pub fn new(mesh: &'a Mesh) -> Self {
+        let vf = VertexFaces::new(mesh);
+        let nb = face_neighbourhoods(mesh, &vf);
+        let centroids = mesh.face_centroids();
+        let areas = mesh.face_areas();
+        let (area, dist2) = (0..nb.faces.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|k| {
+                let (i, j) = (nb.row_of[k] as usize, nb.faces[k] as usize);
+                (areas[j], (centroids[i] - centroids[j]).length_squared())
+            })
+            .unzip();
+        let mean_adjacent_distance = mean_adjacent_centroid_distance(&nb.edge_pairs, &centroids);
+        Self { mesh, vf, nb, area, dist2, mean_adjacent_distance }
+    }
+
+    /// Smooths the mesh (positions only; topology unchanged): `outer_iterations`
+    /// rounds, each reading the face normals of the current positions,
+    /// filtering them `normal_iterations` times and fitting the vertices to
+    /// them `vertex_iterations` times. Re-reading the normals each round keeps
+    /// the normal field close to one a surface can realise, which one long run
+    /// of normal iterations does not on coarse meshes. The spatial weights
+    /// A_j W_s(|c_i - c_j|) are those of the input mesh, as in the paper's
+    /// local scheme (the vertices move little relative to the face spacing).
+    pub fn run(&self, p: &BilateralParams) -> Mesh {
+        let sigma_s = p.sigma_s_factor * self.mean_adjacent_distance;
+        let inv2s2 = if sigma_s > 0.0 { 1.0 / (2.0 * sigma_s * sigma_s) } else { 0.0 };
+        let spatial: Vec<f64> = self
+            .area
+            .par_iter()
+            .zip(&self.dist2)
+            .with_min_len(4096)
+            .map(|(a, d2)| a * exp_neg(-d2 * inv2s2))
+            .collect();
+        let mut current = self.mesh.clone();
+        for _ in 0..p.outer_iterations {
+            let normals = self.filter_normals(current.face_normals(), &spatial, p.sigma_r, p.normal_iterations);
+            current.positions = fit_vertices(&current, &self.vf, &normals, p.vertex_iterations);
+        }
+        current
+    }
+
+    /// The normal step (Eq. 5).
+    fn filter_normals(&self, mut normals: Vec<DVec3>, spatial: &[f64], sigma_r: f64, iterations: u32) -> Vec<DVec3> {
+        let nb = &self.nb;
+        let inv2r2 = 1.0 / (2.0 * sigma_r * sigma_r);
+        for _ in 0..iterations {
+            let range: Vec<f64> = nb
+                .pairs
+                .par_iter()
+                .with_min_len(4096)
+                .map(|&(i, j)| exp_neg(-(normals[i as usize] - normals[j as usize]).length_squared() * inv2r2))
+                .collect();
+            normals = (0..normals.len())
+                .into_par_iter()
+                .with_min_len(1024)
+                .map(|i| {
+                    let ni = normals[i];
+                    if ni == DVec3::ZERO {
+                        return ni;
+                    }
+                    let mut sum = DVec3::ZERO;
+                    for k in nb.offsets[i] as usize..nb.offsets[i + 1] as usize {
+                        sum += spatial[k] * range[nb.pair[k] as usize] * normals[nb.faces[k] as usize];
+                    }
+                    let s = sum.normalize_or_zero();
+                    if s == DVec3::ZERO { ni } else { s }
+                })
+                .collect();
+        }
+        normals
+    }
+}
+
+/// Smooths `mesh` with one parameter set (see [`BilateralFilter::run`]).
 pub fn bilateral_filter(mesh: &Mesh, p: &BilateralParams) -> Mesh {
     if mesh.faces.is_empty() {
         return mesh.clone();
     }
-    let vf = VertexFaces::new(mesh);
-    let nb = face_neighbourhoods(mesh, &vf);
-    let mut current = mesh.clone();
-    for _ in 0..p.outer_iterations {
-        let normals = filter_normals(&current, &nb, p);
-        current.positions = fit_vertices(&current, &vf, &normals, p.vertex_iterations);
-    }
-    current
-}
-
-/// The normal step (Eq. 5) on the geometry of `mesh`.
-fn filter_normals(mesh: &Mesh, nb: &Neighbourhoods, p: &BilateralParams) -> Vec<DVec3> {
-    let centroids = mesh.face_centroids();
-    let areas = mesh.face_areas();
-    let mut normals = mesh.face_normals();
-    let sigma_s = p.sigma_s_factor * mean_adjacent_centroid_distance(mesh, &centroids);
-    // Area times spatial weight is fixed during the normal iterations.
-    let inv2s2 = if sigma_s > 0.0 { 1.0 / (2.0 * sigma_s * sigma_s) } else { 0.0 };
-    let spatial: Vec<f64> = (0..mesh.faces.len())
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let (centroids, areas) = (&centroids, &areas);
-            (nb.offsets[i] as usize..nb.offsets[i + 1] as usize).map(move |k| {
-                let j = nb.faces[k] as usize;
-                areas[j] * exp_neg(-(centroids[i] - centroids[j]).length_squared() * inv2s2)
-            })
-        })
-        .collect();
-    let inv2r2 = 1.0 / (2.0 * p.sigma_r * p.sigma_r);
-    for _ in 0..p.normal_iterations {
-        let range: Vec<f64> = nb
-            .pairs
-            .par_iter()
-            .map(|&(i, j)| exp_neg(-(normals[i as usize] - normals[j as usize]).length_squared() * inv2r2))
-            .collect();
-        normals = (0..mesh.faces.len())
-            .into_par_iter()
-            .map(|i| {
-                let ni = normals[i];
-                if ni == DVec3::ZERO {
-                    return ni;
-                }
-                let mut sum = DVec3::ZERO;
-                for k in nb.offsets[i] as usize..nb.offsets[i + 1] as usize {
-                    let w = spatial[k] * range[nb.pair[k] as usize];
-                    sum += w * normals[nb.faces[k] as usize];
-                }
-                let s = sum.normalize_or_zero();
-                if s == DVec3::ZERO { ni } else { s }
-            })
-            .collect();
-    }
-    normals
+    BilateralFilter::new(mesh).run(p)
 }
 
 /// The vertex step (Sun et al. 2007) towards the planes of `normals`,

@@ -2,7 +2,7 @@
 //! clean, normalise, smooth, write the three levels and `meta.json`) and
 //! `rdsr-views` (PCA of level 0 and the 36 front views).
 
-use crate::bilateral::bilateral_filter;
+use crate::bilateral::BilateralFilter;
 use crate::collection::Collection;
 use crate::config::PrepConfig;
 use crate::normalise::normalise;
@@ -86,6 +86,9 @@ pub fn prep_object(col: &Collection, entry: &ObjectEntry, cfg: &PrepConfig, out:
     let (mesh, cleaning) = clean(&raw, &name).map_err(|e| e.to_string())?;
     let topo = topology(&mesh);
     let mut warnings = Vec::new();
+    if cleaning.degenerate_faces_flipped > 0 {
+        warnings.push(format!("resolved {} degenerate (zero-area) cap faces by edge flips", cleaning.degenerate_faces_flipped));
+    }
     if cleaning.degenerate_faces_removed > 0 {
         warnings.push(format!("removed {} degenerate (zero-area) faces", cleaning.degenerate_faces_removed));
     }
@@ -111,12 +114,14 @@ pub fn prep_object(col: &Collection, entry: &ObjectEntry, cfg: &PrepConfig, out:
     let dir = prep_dir(out, &entry.object);
     let mut levels = Vec::with_capacity(3);
     let (l0, b0) = level_bytes(&level0, &entry.object, 0);
-    let mut meshes = vec![(l0, b0, None)];
+    let filter = BilateralFilter::new(&l0);
+    let mut smoothed = Vec::new();
     for (k, params) in cfg.levels().into_iter().enumerate() {
-        let smoothed = bilateral_filter(&meshes[0].0, params);
-        let (m, b) = level_bytes(&smoothed, &entry.object, k as u32 + 1);
-        meshes.push((m, b, Some(serde_json::to_value(params).unwrap())));
+        let (m, b) = level_bytes(&filter.run(params), &entry.object, k as u32 + 1);
+        smoothed.push((m, b, Some(serde_json::to_value(params).unwrap())));
     }
+    let mut meshes = vec![(l0.clone(), b0, None)];
+    meshes.extend(smoothed);
     for (k, (m, b, params)) in meshes.iter().enumerate() {
         if m.positions.iter().any(|p| !p.is_finite()) {
             return Err(format!("{name}: level {k} has non-finite vertices after smoothing"));
