@@ -46,7 +46,12 @@ pub struct Frame {
 impl Camera {
     /// Checks that the camera defines a valid frame and image.
     pub fn validate(&self) -> Result<(), CameraError> {
-        let all = self.position.iter().chain(&self.target).chain(&self.up).chain([&self.fov_y_deg]);
+        let all = self
+            .position
+            .iter()
+            .chain(&self.target)
+            .chain(&self.up)
+            .chain([&self.fov_y_deg]);
         if all.into_iter().any(|v| !v.is_finite()) {
             return Err(CameraError::NonFinite);
         }
@@ -73,7 +78,12 @@ impl Camera {
         let forward = (DVec3::from(self.target) - eye).normalize();
         let right = forward.cross(DVec3::from(self.up)).normalize();
         let up = right.cross(forward);
-        Frame { eye, right, up, forward }
+        Frame {
+            eye,
+            right,
+            up,
+            forward,
+        }
     }
 
     /// World-to-camera (view) matrix, right-handed, camera looks down -z.
@@ -114,7 +124,12 @@ impl Camera {
 /// Row-major rows of a matrix (for JSON: `m[row][col]`, column vectors).
 pub fn mat4_rows(m: &DMat4) -> [[f64; 4]; 4] {
     let t = m.transpose();
-    [t.x_axis.to_array(), t.y_axis.to_array(), t.z_axis.to_array(), t.w_axis.to_array()]
+    [
+        t.x_axis.to_array(),
+        t.y_axis.to_array(),
+        t.z_axis.to_array(),
+        t.w_axis.to_array(),
+    ]
 }
 
 /// A camera with its derived matrices, as recorded in views and sample metadata.
@@ -147,7 +162,14 @@ mod tests {
     use super::*;
 
     fn cam() -> Camera {
-        Camera { position: [0.0, 0.0, 3.0], target: [0.0; 3], up: [0.0, 1.0, 0.0], fov_y_deg: 50.0, width: 128, height: 128 }
+        Camera {
+            position: [0.0, 0.0, 3.0],
+            target: [0.0; 3],
+            up: [0.0, 1.0, 0.0],
+            fov_y_deg: 50.0,
+            width: 128,
+            height: 128,
+        }
     }
 
     #[test]

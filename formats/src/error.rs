@@ -43,7 +43,11 @@ pub struct MeshError {
 
 impl MeshError {
     pub fn new(file: &str, line: Option<usize>, kind: MeshErrorKind) -> Self {
-        Self { file: file.to_string(), line, kind }
+        Self {
+            file: file.to_string(),
+            line,
+            kind,
+        }
     }
 }
 
@@ -55,7 +59,10 @@ impl fmt::Display for MeshErrorKind {
             Truncated(m) => write!(f, "truncated file: {m}"),
             BadHeader(m) => write!(f, "bad header: {m}"),
             CountMismatch(m) => write!(f, "count mismatch: {m}"),
-            IndexOutOfRange { index, vertex_count } => write!(
+            IndexOutOfRange {
+                index,
+                vertex_count,
+            } => write!(
                 f,
                 "vertex index {index} out of range (the mesh has {vertex_count} vertices)"
             ),

@@ -19,7 +19,11 @@ impl Mesh {
     #[inline]
     pub fn corners(&self, f: usize) -> [DVec3; 3] {
         let [a, b, c] = self.faces[f];
-        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
     }
 
     /// Cross product of the two edges from corner 0: twice the area times the normal.
@@ -31,13 +35,17 @@ impl Mesh {
 
     /// Area of every face.
     pub fn face_areas(&self) -> Vec<f64> {
-        (0..self.faces.len()).map(|f| 0.5 * self.face_cross(f).length()).collect()
+        (0..self.faces.len())
+            .map(|f| 0.5 * self.face_cross(f).length())
+            .collect()
     }
 
     /// Unit normal of every face (counter-clockwise winding is front);
     /// zero for a degenerate face.
     pub fn face_normals(&self) -> Vec<DVec3> {
-        (0..self.faces.len()).map(|f| self.face_cross(f).normalize_or_zero()).collect()
+        (0..self.faces.len())
+            .map(|f| self.face_cross(f).normalize_or_zero())
+            .collect()
     }
 
     /// Centroid (mean of corners) of every face.
@@ -66,7 +74,11 @@ impl Mesh {
             sum += w * (a + b + c) / 3.0;
             area += w;
         }
-        if area > 0.0 { sum / area } else { DVec3::ZERO }
+        if area > 0.0 {
+            sum / area
+        } else {
+            DVec3::ZERO
+        }
     }
 
     /// Signed enclosed volume (divergence theorem); meaningful for closed,
@@ -130,7 +142,10 @@ impl Mesh {
             .iter()
             .map(|p| p.as_vec3().as_dvec3())
             .collect();
-        Mesh { positions, faces: self.faces.clone() }
+        Mesh {
+            positions,
+            faces: self.faces.clone(),
+        }
     }
 }
 

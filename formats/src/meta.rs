@@ -19,7 +19,10 @@ pub struct Generator {
 
 impl Generator {
     pub fn new(name: &str) -> Self {
-        Self { name: name.to_string(), version: env!("CARGO_PKG_VERSION").to_string() }
+        Self {
+            name: name.to_string(),
+            version: env!("CARGO_PKG_VERSION").to_string(),
+        }
     }
 }
 
@@ -72,7 +75,9 @@ pub struct ObjectMeta {
     pub config_sha256: String,
     pub config: serde_json::Value,
     pub normalisation: Normalisation,
-    /// Statistics of the source mesh after cleaning, before normalisation.
+    /// Topology of the mesh as read from the file.
+    pub source_topology: Topology,
+    /// Topology after cleaning (what the levels have).
     pub topology: Topology,
     pub cleaning: CleanReport,
     pub levels: Vec<LevelMeta>,

@@ -26,7 +26,11 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
             }
         }
     }
-    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
     let mut reader = std::io::BufReader::new(bytes);
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Ok(Default::default()))
         .map_err(|e| err(K::Format(format!("OBJ: {e}"))))?;
@@ -39,7 +43,11 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
         for p in m.positions.chunks_exact(3) {
             let v = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
             if !v.is_finite() {
-                return Err(err(K::NonFinite(format!("vertex {} = {:?}", positions.len(), p))));
+                return Err(err(K::NonFinite(format!(
+                    "vertex {} = {:?}",
+                    positions.len(),
+                    p
+                ))));
             }
             let key = [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
             let id = if models.len() > 1 {
@@ -60,7 +68,10 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
             let mut f = [0u32; 3];
             for k in 0..3 {
                 f[k] = *local.get(t[k] as usize).ok_or_else(|| {
-                    err(K::IndexOutOfRange { index: t[k] as i64, vertex_count: local.len() })
+                    err(K::IndexOutOfRange {
+                        index: t[k] as i64,
+                        vertex_count: local.len(),
+                    })
                 })?;
             }
             faces.push(f);
@@ -106,7 +117,10 @@ mod tests {
         let e = parse_obj(b"v 0 0 0\nv 1 0 0\nf 1 2\n", "b.obj").unwrap_err();
         assert_eq!((e.line, e.kind), (Some(3), K::FaceTooSmall(2)));
         let e = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "b.obj").unwrap_err();
-        assert!(matches!(e.kind, K::Format(_) | K::IndexOutOfRange { .. }), "{e}");
+        assert!(
+            matches!(e.kind, K::Format(_) | K::IndexOutOfRange { .. }),
+            "{e}"
+        );
         let e = parse_obj(b"v 0 nan 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "b.obj").unwrap_err();
         assert!(matches!(e.kind, K::NonFinite(_)), "{e}");
     }

@@ -123,7 +123,11 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
     let mut have_vertex = false;
     let mut have_face = false;
     for (ename, def) in &header.elements {
-        let min_size = if header.encoding == Encoding::Ascii { 2 } else { 1 };
+        let min_size = if header.encoding == Encoding::Ascii {
+            2
+        } else {
+            1
+        };
         if def.count.saturating_mul(min_size) > payload_len {
             return Err(err(K::Truncated(format!(
                 "header declares {} '{}' elements but the file has only {} bytes",
@@ -139,7 +143,9 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
                 positions.reserve(vs.len());
                 for (i, v) in vs.iter().enumerate() {
                     if v.seen != [true; 3] {
-                        return Err(err(K::CountMismatch(format!("vertex {i} lacks an x, y or z property"))));
+                        return Err(err(K::CountMismatch(format!(
+                            "vertex {i} lacks an x, y or z property"
+                        ))));
                     }
                     if v.p.iter().any(|c| !c.is_finite()) {
                         return Err(err(K::NonFinite(format!("vertex {i} = {:?}", v.p))));
@@ -155,7 +161,9 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
                 polygons.reserve(fs.len());
                 for (i, f) in fs.into_iter().enumerate() {
                     let idx = f.indices.ok_or_else(|| {
-                        err(K::CountMismatch(format!("face {i} has no vertex_indices list")))
+                        err(K::CountMismatch(format!(
+                            "face {i} has no vertex_indices list"
+                        )))
                     })?;
                     polygons.push((i, idx));
                 }
@@ -182,13 +190,19 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
         let mut poly = Vec::with_capacity(idx.len());
         for &k in &idx {
             if k < 0 || k as u64 >= nv as u64 {
-                return Err(err(K::IndexOutOfRange { index: k, vertex_count: nv }));
+                return Err(err(K::IndexOutOfRange {
+                    index: k,
+                    vertex_count: nv,
+                }));
             }
             poly.push(k as u32);
         }
         out.push(poly);
     }
-    Ok(PolygonMesh { positions, polygons: out })
+    Ok(PolygonMesh {
+        positions,
+        polygons: out,
+    })
 }
 
 /// Parses a PLY file into a triangle mesh.
@@ -202,7 +216,10 @@ struct OutVertex {
 }
 impl PropertyAccess for OutVertex {
     fn new() -> Self {
-        OutVertex { p: [0.0; 3], n: None }
+        OutVertex {
+            p: [0.0; 3],
+            n: None,
+        }
     }
     fn get_float(&self, name: &str) -> Option<f32> {
         match name {
@@ -246,7 +263,10 @@ pub fn write_ply<W: Write>(
         names.extend(["nx", "ny", "nz"]);
     }
     for n in names {
-        vdef.properties.add(PropertyDef::new(n.to_string(), PropertyType::Scalar(ScalarType::Float)));
+        vdef.properties.add(PropertyDef::new(
+            n.to_string(),
+            PropertyType::Scalar(ScalarType::Float),
+        ));
     }
     vdef.count = mesh.positions.len();
     header.elements.add(vdef);
@@ -307,18 +327,28 @@ pub fn read_ply_normals(bytes: &[u8], name: &str) -> Result<Option<Vec<DVec3>>, 
         }
     }
     let mut reader = Reader::new(std::io::Cursor::new(bytes));
-    let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| ply_error(name, e))?;
-    let Some(def) = header.elements.get("vertex") else { return Ok(None) };
+    let header = Parser::<Skip>::new()
+        .read_header(&mut reader)
+        .map_err(|e| ply_error(name, e))?;
+    let Some(def) = header.elements.get("vertex") else {
+        return Ok(None);
+    };
     if !def.properties.contains_key("nx") {
         return Ok(None);
     }
     if def.count > bytes.len() {
-        return Err(MeshError::new(name, None, K::Truncated("vertex count exceeds file size".into())));
+        return Err(MeshError::new(
+            name,
+            None,
+            K::Truncated("vertex count exceeds file size".into()),
+        ));
     }
     let ns = Parser::<N>::new()
         .read_payload_for_element(&mut reader, def, &header)
         .map_err(|e| ply_error(name, e))?;
-    Ok(Some(ns.into_iter().map(|n| DVec3::from_array(n.n)).collect()))
+    Ok(Some(
+        ns.into_iter().map(|n| DVec3::from_array(n.n)).collect(),
+    ))
 }
 
 #[cfg(test)]
@@ -367,9 +397,18 @@ mod tests {
 
     #[test]
     fn truncated_ascii_and_bad_index_and_nan_and_small_face() {
-        assert!(matches!(kind(ASCII[..ASCII.len() - 10].as_bytes()), K::Truncated(_)));
+        assert!(matches!(
+            kind(ASCII[..ASCII.len() - 10].as_bytes()),
+            K::Truncated(_)
+        ));
         let s = ASCII.replace("4 0 1 2 3", "4 0 1 2 7");
-        assert_eq!(kind(s.as_bytes()), K::IndexOutOfRange { index: 7, vertex_count: 4 });
+        assert_eq!(
+            kind(s.as_bytes()),
+            K::IndexOutOfRange {
+                index: 7,
+                vertex_count: 4
+            }
+        );
         let s = ASCII.replace("1 1 0\n", "1 nan 0\n");
         assert!(matches!(kind(s.as_bytes()), K::NonFinite(_) | K::Format(_)));
         let s = ASCII.replace("4 0 1 2 3", "2 0 1");

@@ -58,7 +58,12 @@ impl ObjectList {
                     .iter()
                     .find(|o| &o.object == id)
                     .cloned()
-                    .ok_or_else(|| format!("object '{id}' is not in {}", Self::path(Path::new("OUT")).display()))
+                    .ok_or_else(|| {
+                        format!(
+                            "object '{id}' is not in {}",
+                            Self::path(Path::new("OUT")).display()
+                        )
+                    })
             })
             .collect()
     }
@@ -66,7 +71,9 @@ impl ObjectList {
 
 /// Path of the failure record of `object` in `stage`.
 pub fn failure_path(out: &Path, stage: &str, object: &str) -> PathBuf {
-    out.join("failed").join(stage).join(format!("{object}.json"))
+    out.join("failed")
+        .join(stage)
+        .join(format!("{object}.json"))
 }
 
 /// Result of one object.
@@ -100,14 +107,23 @@ pub fn run_objects<F>(
 where
     F: Fn(&ObjectEntry) -> Result<(), String> + Sync,
 {
-    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(objects.len() as u64) };
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(objects.len() as u64)
+    };
     bar.set_style(
-        ProgressStyle::with_template("{prefix:>6} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta} {msg}")
-            .unwrap()
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{prefix:>6} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta} {msg}",
+        )
+        .unwrap()
+        .progress_chars("=> "),
     );
     bar.set_prefix(stage.to_string());
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
     let outcomes: Vec<Outcome> = pool.install(|| {
         objects
             .par_iter()
@@ -129,7 +145,11 @@ where
                         let _ = std::fs::remove_file(&fpath);
                     }
                     Err(e) => {
-                        let f = Failure { object: o.object.clone(), source: o.path.clone(), error: e.clone() };
+                        let f = Failure {
+                            object: o.object.clone(),
+                            source: o.path.clone(),
+                            error: e.clone(),
+                        };
                         if let Err(io) = write_json_atomic(&fpath, &f) {
                             bar.println(format!("cannot record failure: {io}"));
                         }
@@ -138,7 +158,12 @@ where
                 }
                 bar.set_message(o.object.clone());
                 bar.inc(1);
-                Outcome { object: o.object.clone(), source: o.path.clone(), error: r.err(), seconds: t.elapsed().as_secs_f64() }
+                Outcome {
+                    object: o.object.clone(),
+                    source: o.path.clone(),
+                    error: r.err(),
+                    seconds: t.elapsed().as_secs_f64(),
+                }
             })
             .collect()
     });
@@ -167,7 +192,11 @@ where
     for o in &list.objects {
         if done(o) {
             n_done += 1;
-            *per_category.entry(o.category.clone()).or_default().entry(o.split.clone()).or_default() += 1;
+            *per_category
+                .entry(o.category.clone())
+                .or_default()
+                .entry(o.split.clone())
+                .or_default() += 1;
         } else {
             let f = std::fs::read(failure_path(out, stage, &o.object))
                 .ok()
@@ -206,7 +235,10 @@ pub fn report(out: &Path, summary: &StageSummary, keep_going: bool) -> std::io::
     let path = out.join("summary").join(format!("{}.json", summary.stage));
     write_json_atomic(&path, summary)?;
     for f in &summary.failed {
-        eprintln!("{}: FAILED {} ({}): {}", summary.stage, f.object, f.source, f.error);
+        eprintln!(
+            "{}: FAILED {} ({}): {}",
+            summary.stage, f.object, f.source, f.error
+        );
     }
     let cats: Vec<String> = summary
         .per_category
@@ -231,5 +263,9 @@ pub fn report(out: &Path, summary: &StageSummary, keep_going: bool) -> std::io::
         cats.join(", "),
         path.display()
     );
-    Ok(if summary.failed.is_empty() || keep_going { 0 } else { 1 })
+    Ok(if summary.failed.is_empty() || keep_going {
+        0
+    } else {
+        1
+    })
 }

@@ -131,7 +131,12 @@ mod tests {
         assert_eq!(t.boundary_edges, 3);
         assert_eq!(t.genus, None);
         // Add a separate triangle and a fin on edge (0,1).
-        m.positions.extend([DVec3::splat(5.0), DVec3::new(6.0, 5.0, 5.0), DVec3::new(5.0, 6.0, 5.0), DVec3::new(0.5, -1.0, 0.0)]);
+        m.positions.extend([
+            DVec3::splat(5.0),
+            DVec3::new(6.0, 5.0, 5.0),
+            DVec3::new(5.0, 6.0, 5.0),
+            DVec3::new(0.5, -1.0, 0.0),
+        ]);
         m.faces.push([4, 5, 6]);
         m.faces.push([0, 1, 7]);
         let t = topology(&m);

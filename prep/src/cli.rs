@@ -137,23 +137,33 @@ fn print_outcomes(stage: &str, outcomes: &[rdsr_formats::stage::Outcome], quiet:
     }
 }
 
-/// Topology statistics over the prepared objects, for `summary/prep.json`.
-fn prep_stats(out: &Path, list: &ObjectList) -> serde_json::Value {
+/// Counts of closed, open, non-manifold, multi-component objects and the
+/// genus histogram over a set of topologies.
+fn topology_stats<'a>(ts: impl Iterator<Item = &'a rdsr_formats::topology::Topology>) -> serde_json::Value {
     let mut genus: BTreeMap<String, usize> = BTreeMap::new();
-    let (mut closed, mut open, mut nonmanifold, mut multi, mut warned) = (0, 0, 0, 0, 0);
-    for o in &list.objects {
-        let Some(m) = read_meta(out, &o.object) else { continue };
-        let t = &m.topology;
+    let (mut closed, mut open, mut nonmanifold, mut multi) = (0, 0, 0, 0);
+    for t in ts {
         if t.closed { closed += 1 } else { open += 1 }
         if !t.edge_manifold { nonmanifold += 1 }
         if t.components > 1 { multi += 1 }
-        if !m.warnings.is_empty() { warned += 1 }
         let g = t.genus.map(|g| g.to_string()).unwrap_or_else(|| "undefined".into());
         *genus.entry(g).or_default() += 1;
     }
     serde_json::json!({
         "closed": closed, "open": open, "non_manifold": nonmanifold,
-        "multiple_components": multi, "with_warnings": warned, "genus": genus,
+        "multiple_components": multi, "genus": genus,
+    })
+}
+
+/// Topology statistics over the prepared objects, as read from their files
+/// (`source`) and after cleaning (`cleaned`), for `summary/prep.json`.
+fn prep_stats(out: &Path, list: &ObjectList) -> serde_json::Value {
+    let metas: Vec<_> = list.objects.iter().filter_map(|o| read_meta(out, &o.object)).collect();
+    let warned: Vec<&str> = metas.iter().filter(|m| !m.warnings.is_empty()).map(|m| m.object.as_str()).collect();
+    serde_json::json!({
+        "source": topology_stats(metas.iter().map(|m| &m.source_topology)),
+        "cleaned": topology_stats(metas.iter().map(|m| &m.topology)),
+        "with_warnings": warned,
     })
 }
 
@@ -223,4 +233,27 @@ pub fn views_run(args: &RunArgs) -> Result<i32> {
 /// Writes `value` as JSON to `path` (re-exported for the binaries).
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     write_json_atomic(path, value).map_err(Into::into)
+}
+
+/// `rdsr-prep smooth`: one mesh file through a smoothing level (cleaned,
+/// not normalised), written by extension; returns the median filter time.
+pub fn smooth_file(mesh: &Path, out: &Path, level: u32, cfg: &PrepConfig, repeat: usize) -> Result<f64> {
+    let params = match level {
+        1 => &cfg.level1,
+        2 => &cfg.level2,
+        _ => bail!("--level must be 1 or 2"),
+    };
+    let name = mesh.display().to_string();
+    let raw = rdsr_formats::io::read_mesh(mesh)?;
+    let (m, _) = rdsr_formats::clean::clean(&raw, &name)?;
+    let mut times = Vec::new();
+    let mut result = m.clone();
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        result = crate::bilateral::bilateral_filter(&m, params);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    rdsr_formats::io::write_mesh(out, &result)?;
+    Ok(times[times.len() / 2])
 }

@@ -84,6 +84,7 @@ pub fn prep_object(col: &Collection, entry: &ObjectEntry, cfg: &PrepConfig, out:
     let name = format!("{}: {}", col.arg, entry.path);
     let raw = parse_mesh(&bytes, &name).map_err(|e| e.to_string())?;
     let (mesh, cleaning) = clean(&raw, &name).map_err(|e| e.to_string())?;
+    let source_topology = topology(&raw);
     let topo = topology(&mesh);
     let mut warnings = Vec::new();
     if cleaning.degenerate_faces_flipped > 0 {
@@ -162,6 +163,7 @@ pub fn prep_object(col: &Collection, entry: &ObjectEntry, cfg: &PrepConfig, out:
         config_sha256: config_sha,
         config: serde_json::to_value(&section).unwrap(),
         normalisation,
+        source_topology,
         topology: topo,
         cleaning,
         levels,

@@ -32,6 +32,21 @@ enum Cmd {
         #[command(flatten)]
         args: RunArgs,
     },
+    /// Smooth one mesh file with a level's parameters (no normalisation);
+    /// prints the filter's time in seconds. For trying parameters and for benchmarks.
+    Smooth {
+        mesh: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// 1 or 2.
+        #[arg(long, default_value_t = 1)]
+        level: u32,
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Run the filter this many times and report the median time.
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+    },
     /// Rewrite summary/prep.json from the outputs on disk.
     Summary {
         #[arg(long, default_value = "build")]
@@ -61,6 +76,12 @@ fn run() -> anyhow::Result<i32> {
             Ok(0)
         }
         Cmd::Run { collection, args } => cli::prep_run(&collection, &args),
+        Cmd::Smooth { mesh, out, level, config, repeat } => {
+            let cfg = PrepConfig::load_or_default(config.as_deref())?;
+            let secs = cli::smooth_file(&mesh, &out, level, &cfg, repeat)?;
+            println!("{secs:.6}");
+            Ok(0)
+        }
         Cmd::Summary { out, keep_going } => {
             let list = rdsr_formats::stage::ObjectList::read(&out).map_err(anyhow::Error::msg)?;
             cli::summary("prep", &out, &list, &[], 0.0, keep_going)
