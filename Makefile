@@ -25,7 +25,7 @@ export COLLECTION OUT CONFIG BIN
 KEEP := $(if $(KEEP_GOING),--keep-going,)
 BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views
 
-.PHONY: all prep views bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
+.PHONY: all prep views prep-objects views-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
 
 all: views
 
@@ -41,13 +41,20 @@ $(OUT)/objects.mk: bins FORCE
 
 FORCE:
 
-prep: $(OUT)/objects.mk
-	+@$(MAKE) --no-print-directory -f mk/objects.mk prep-objects
+# A stage's summary fails the build when objects failed (unless KEEP_GOING=1);
+# the stages after it still run on the objects that succeeded.
+prep: prep-objects
 	$(BIN)/rdsr-prep summary --out "$(OUT)" $(KEEP)
 
-views: prep
-	+@$(MAKE) --no-print-directory -f mk/objects.mk views-objects
+views: prep-objects views-objects
 	$(BIN)/rdsr-views summary --out "$(OUT)" $(KEEP)
+
+prep-objects: $(OUT)/objects.mk
+	+@$(MAKE) --no-print-directory -f mk/objects.mk prep-objects
+	@$(BIN)/rdsr-prep summary --out "$(OUT)" --keep-going
+
+views-objects: prep-objects
+	+@$(MAKE) --no-print-directory -f mk/objects.mk views-objects
 
 # --- tests -------------------------------------------------------------------
 
@@ -70,8 +77,9 @@ test-python: bins $(VENV)/.done
 bench: bins $(VENV)/.done
 	$(VENV)/bin/python tests/bench/prep_bench.py
 
+# Random and mutated OFF/PLY/OBJ input for FUZZ_SECONDS (cargo-fuzz needs a
+# nightly toolchain; this runs on stable). A panic prints the seed to replay.
 fuzz:
-	$(CARGO) test --release --locked -p rdsr-formats --test fuzz_readers -- --ignored --nocapture
 	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-formats --test fuzz_readers -- --ignored --nocapture
 
 # Regenerate the built-in example meshes (they are committed).

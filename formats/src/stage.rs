@@ -252,13 +252,13 @@ pub fn report(out: &Path, summary: &StageSummary, keep_going: bool) -> std::io::
             m
         },
     );
+    let took = if summary.timings.wall_s > 0.0 { format!(" in {:.1} s", summary.timings.wall_s) } else { String::new() };
     println!(
-        "{}: {} of {} objects done, {} failed in {:.1} s; splits {:?}; categories: {} -> {}",
+        "{}: {} of {} objects done, {} failed{took}; splits {:?}; categories: {} -> {}",
         summary.stage,
         summary.done,
         summary.objects,
         summary.failed.len(),
-        summary.timings.wall_s,
         splits,
         cats.join(", "),
         path.display()
