@@ -4,7 +4,7 @@
 use crate::error::{MeshError, MeshErrorKind as K};
 use crate::mesh::Mesh;
 use crate::polygon::PolygonMesh;
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use ply_rs_bw::parser::{Parser, Reader};
 use ply_rs_bw::ply::{
     Addable, ElementDef, Encoding, Header, Property, PropertyAccess, PropertyAccessResult,
@@ -287,7 +287,7 @@ pub fn write_ply<W: Write>(
         .enumerate()
         .map(|(i, p)| OutVertex {
             p: p.as_vec3().to_array(),
-            n: normals.map(|n| Vec3::from(n[i].as_vec3()).to_array()),
+            n: normals.map(|n| n[i].as_vec3().to_array()),
         })
         .collect();
     vw.write_payload_of_element(&mut w, &verts, &header.elements["vertex"], &header)

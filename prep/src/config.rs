@@ -104,7 +104,7 @@ impl PrepConfig {
         if v.directions == 0 || v.viewpoints == 0 || v.viewpoints > v.directions {
             return Err("views: need 0 < viewpoints <= directions".into());
         }
-        if v.scales.is_empty() || v.scales.iter().any(|s| !(*s > 0.0)) {
+        if v.scales.is_empty() || v.scales.iter().any(|s| s.is_nan() || *s <= 0.0) {
             return Err("views: scales must be positive".into());
         }
         if !(v.distance > 0.0 && v.fov_y_deg > 0.0 && v.fov_y_deg < 180.0 && v.width > 0 && v.height > 0) {
