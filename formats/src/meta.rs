@@ -136,3 +136,65 @@ pub struct ViewsFile {
     pub viewpoints: Vec<Viewpoint>,
     pub views: Vec<View>,
 }
+
+/// `<key>.json` of a shard sample: everything needed to reproduce its
+/// images from the level mesh alone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleMeta {
+    pub schema_version: u32,
+    pub key: String,
+    pub object: String,
+    pub category: String,
+    pub split: String,
+    pub level: u32,
+    /// `(viewpoint * 4 + up) * 3 + scale_index`.
+    pub view: usize,
+    pub viewpoint: usize,
+    pub up: usize,
+    pub scale_index: usize,
+    /// The level mesh is scaled by this about the origin before rendering.
+    pub object_scale: f64,
+    pub model_to_world: [[f64; 4]; 4],
+    pub front: CameraRecord,
+    /// sil0..sil5: front, back, left, right, top, bottom.
+    pub silhouettes: Vec<CameraRecord>,
+    /// How `depth.png` encodes camera-space depth along -z.
+    pub depth: serde_json::Value,
+    /// How `normal.png` encodes the camera-space shading normal.
+    pub normal_encoding: String,
+    /// The level mesh (`prep/<object>/level<k>.ply`) and its SHA-256.
+    pub level_mesh: String,
+    pub level_sha256: String,
+    pub normalisation: Normalisation,
+    pub pca: Pca,
+    pub source: Source,
+    /// Whether `sketch.png` is present.
+    pub has_sketch: bool,
+    pub generator: Generator,
+}
+
+/// One shard in `shards/manifest.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ManifestShard {
+    /// Path relative to `shards/`, e.g. `train/fourleg-0381.tar`.
+    pub path: String,
+    pub object: String,
+    pub split: String,
+    pub category: String,
+    pub samples: usize,
+    pub bytes: u64,
+    pub sha256: String,
+    pub has_sketches: bool,
+}
+
+/// `shards/manifest.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub schema_version: u32,
+    pub generator: Generator,
+    pub config_sha256: String,
+    pub config: serde_json::Value,
+    /// Samples per split.
+    pub samples: std::collections::BTreeMap<String, usize>,
+    pub shards: Vec<ManifestShard>,
+}

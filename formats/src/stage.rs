@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use clap::Args;
 
 /// One object of the collection as listed by `rdsr-prep list` into `OUT/objects.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -268,4 +269,93 @@ pub fn report(out: &Path, summary: &StageSummary, keep_going: bool) -> std::io::
     } else {
         1
     })
+}
+
+/// Options shared by the `run` commands.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Output folder (DESIGN.md section 1 layout).
+    #[arg(long, default_value = "build")]
+    pub out: PathBuf,
+    /// Configuration file (default: the built-in configs/prep.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Process only these objects (repeatable); default all listed objects.
+    #[arg(long = "object")]
+    pub objects: Vec<String>,
+    /// With --num-shards: process every N-th object starting at this index
+    /// (for cluster job arrays).
+    #[arg(long, requires = "num_shards")]
+    pub shard_index: Option<usize>,
+    #[arg(long, requires = "shard_index")]
+    pub num_shards: Option<usize>,
+    /// Worker threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Exit 0 even when some objects failed (they are still reported).
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Recompute objects whose outputs are current.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress bar; one line per object instead.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Do not write the collection summary (when make runs one object at a time).
+    #[arg(long)]
+    pub no_summary: bool,
+}
+
+impl RunArgs {
+    /// The `(index, count)` cluster shard, validated.
+    pub fn shard(&self) -> Result<Option<(usize, usize)>, String> {
+        match (self.shard_index, self.num_shards) {
+            (Some(k), Some(n)) if n == 0 || k >= n => Err("--shard-index must be below --num-shards (> 0)".into()),
+            (Some(k), Some(n)) => Ok(Some((k, n))),
+            _ => Ok(None),
+        }
+    }
+}
+
+
+/// How a stage's summary is made: which objects count as done, and its statistics.
+pub struct StageDef<'a> {
+    pub name: &'static str,
+    pub out: &'a Path,
+    pub done: Box<dyn Fn(&ObjectEntry) -> bool + 'a>,
+    pub stats: Box<dyn Fn(&ObjectList) -> serde_json::Value + 'a>,
+}
+
+impl StageDef<'_> {
+    /// Writes and prints the summary from what is on disk; returns the exit code.
+    pub fn summary(&self, list: &ObjectList, outcomes: &[Outcome], wall_s: f64, keep_going: bool) -> std::io::Result<i32> {
+        let s = summarise(self.name, self.out, list, outcomes, wall_s, (self.stats)(list), |o| (self.done)(o));
+        report(self.out, &s, keep_going)
+    }
+}
+
+/// Runs `work` on the objects `args` selects (all by default, or `--object`,
+/// or a cluster shard), printing one line per object with `--quiet`.
+pub fn run_selected<F>(stage: &str, args: &RunArgs, list: &ObjectList, work: F) -> Result<Vec<Outcome>, String>
+where
+    F: Fn(&ObjectEntry) -> Result<(), String> + Sync,
+{
+    let selected = shard_select(&list.select(&args.objects)?, args.shard()?);
+    let outcomes = run_objects(stage, &args.out, &selected, args.threads, args.quiet, work);
+    if args.quiet {
+        for o in outcomes.iter().filter(|o| o.error.is_none()) {
+            println!("{stage} {}: ok ({:.2} s)", o.object, o.seconds);
+        }
+    }
+    Ok(outcomes)
+}
+
+/// Writes the summary unless `--no-summary`; returns the exit code (1 when
+/// objects failed, unless `--keep-going`).
+pub fn finish(stage: &StageDef, args: &RunArgs, list: &ObjectList, outcomes: &[Outcome], t: Instant) -> std::io::Result<i32> {
+    if args.no_summary {
+        let failed = outcomes.iter().any(|o| o.error.is_some());
+        return Ok(if failed && !args.keep_going { 1 } else { 0 });
+    }
+    stage.summary(list, outcomes, t.elapsed().as_secs_f64(), args.keep_going)
 }

@@ -6,57 +6,11 @@ use crate::config::PrepConfig;
 use crate::object::{meta_path, prep_object, read_meta, views_object, views_path};
 use crate::split::{assign, SplitFile};
 use anyhow::{bail, Context, Result};
-use clap::Args;
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};
-use rdsr_formats::stage::{report, run_objects, shard_select, summarise, ObjectEntry, ObjectList};
+use rdsr_formats::stage::{finish, run_selected, ObjectEntry, ObjectList, RunArgs, StageDef};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
-
-/// Options shared by the `run` commands.
-#[derive(Debug, Clone, Args)]
-pub struct RunArgs {
-    /// Output folder (DESIGN.md section 1 layout).
-    #[arg(long, default_value = "build")]
-    pub out: PathBuf,
-    /// Configuration file (default: the built-in configs/prep.toml).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Process only these objects (repeatable); default all listed objects.
-    #[arg(long = "object")]
-    pub objects: Vec<String>,
-    /// With --num-shards: process every N-th object starting at this index
-    /// (for cluster job arrays).
-    #[arg(long, requires = "num_shards")]
-    pub shard_index: Option<usize>,
-    #[arg(long, requires = "shard_index")]
-    pub num_shards: Option<usize>,
-    /// Worker threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
-    /// Exit 0 even when some objects failed (they are still reported).
-    #[arg(long)]
-    pub keep_going: bool,
-    /// Recompute objects whose outputs are current.
-    #[arg(long)]
-    pub force: bool,
-    /// No progress bar; one line per object instead.
-    #[arg(long)]
-    pub quiet: bool,
-    /// Do not write the collection summary (when make runs one object at a time).
-    #[arg(long)]
-    pub no_summary: bool,
-}
-
-impl RunArgs {
-    fn shard(&self) -> Result<Option<(usize, usize)>> {
-        match (self.shard_index, self.num_shards) {
-            (Some(k), Some(n)) if n == 0 || k >= n => bail!("--shard-index must be below --num-shards (> 0)"),
-            (Some(k), Some(n)) => Ok(Some((k, n))),
-            _ => Ok(None),
-        }
-    }
-}
 
 /// `rdsr-prep list`: enumerates the collection, assigns the split (keeping
 /// recorded assignments) and writes `OUT/objects.json`, `OUT/split.json`
@@ -129,13 +83,6 @@ fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, bytes).map_err(Into::into)
 }
 
-fn print_outcomes(stage: &str, outcomes: &[rdsr_formats::stage::Outcome], quiet: bool) {
-    if quiet {
-        for o in outcomes.iter().filter(|o| o.error.is_none()) {
-            println!("{stage} {}: ok ({:.2} s)", o.object, o.seconds);
-        }
-    }
-}
 
 /// Counts of closed, open, non-manifold, multi-component objects and the
 /// genus histogram over a set of topologies.
@@ -179,43 +126,9 @@ pub fn prep_run(collection: &Path, args: &RunArgs) -> Result<i32> {
         _ => list(collection, &args.out, &cfg)?,
     };
     let col = Collection::open(collection)?;
-    let selected = shard_select(&list.select(&args.objects).map_err(anyhow::Error::msg)?, args.shard()?);
-    let outcomes = run_objects("prep", &args.out, &selected, args.threads, args.quiet, |o| {
-        prep_object(&col, o, &cfg, &args.out, args.force)
-    });
-    print_outcomes("prep", &outcomes, args.quiet);
-    finish("prep", &args.out, &list, &outcomes, t, args)
-}
-
-fn finish(
-    stage: &str,
-    out: &Path,
-    list: &ObjectList,
-    outcomes: &[rdsr_formats::stage::Outcome],
-    t: Instant,
-    args: &RunArgs,
-) -> Result<i32> {
-    if args.no_summary {
-        let failed = outcomes.iter().any(|o| o.error.is_some());
-        return Ok(if failed && !args.keep_going { 1 } else { 0 });
-    }
-    summary(stage, out, list, outcomes, t.elapsed().as_secs_f64(), args.keep_going)
-}
-
-/// Writes and prints the summary of `stage` from what is on disk.
-pub fn summary(
-    stage: &str,
-    out: &Path,
-    list: &ObjectList,
-    outcomes: &[rdsr_formats::stage::Outcome],
-    wall_s: f64,
-    keep_going: bool,
-) -> Result<i32> {
-    let s = match stage {
-        "prep" => summarise(stage, out, list, outcomes, wall_s, prep_stats(out, list), |o| meta_path(out, &o.object).is_file()),
-        _ => summarise(stage, out, list, outcomes, wall_s, serde_json::json!({}), |o| views_path(out, &o.object).is_file()),
-    };
-    Ok(report(out, &s, keep_going)?)
+    let outcomes = run_selected("prep", args, &list, |o| prep_object(&col, o, &cfg, &args.out, args.force))
+        .map_err(anyhow::Error::msg)?;
+    Ok(finish(&prep_stage(&args.out), args, &list, &outcomes, t)?)
 }
 
 /// `rdsr-views run`: the PCA views of the selected prepared objects.
@@ -223,11 +136,28 @@ pub fn views_run(args: &RunArgs) -> Result<i32> {
     let cfg = PrepConfig::load_or_default(args.config.as_deref())?;
     let t = Instant::now();
     let list = ObjectList::read(&args.out).map_err(anyhow::Error::msg)?;
-    let selected = shard_select(&list.select(&args.objects).map_err(anyhow::Error::msg)?, args.shard()?);
-    let outcomes = run_objects("views", &args.out, &selected, args.threads, args.quiet, |o| views_object(o, &cfg, &args.out));
-    print_outcomes("views", &outcomes, args.quiet);
-    // Only objects that prep completed count for the views summary's "objects".
-    finish("views", &args.out, &list, &outcomes, t, args)
+    let outcomes = run_selected("views", args, &list, |o| views_object(o, &cfg, &args.out)).map_err(anyhow::Error::msg)?;
+    Ok(finish(&views_stage(&args.out), args, &list, &outcomes, t)?)
+}
+
+/// The prep stage's summary rules: done when `meta.json` exists; topology statistics.
+pub fn prep_stage(out: &Path) -> StageDef<'_> {
+    StageDef {
+        name: "prep",
+        out,
+        done: Box::new(move |o| meta_path(out, &o.object).is_file()),
+        stats: Box::new(move |list| prep_stats(out, list)),
+    }
+}
+
+/// The views stage's summary rules: done when `views/<object>.json` exists.
+pub fn views_stage(out: &Path) -> StageDef<'_> {
+    StageDef {
+        name: "views",
+        out,
+        done: Box::new(move |o| views_path(out, &o.object).is_file()),
+        stats: Box::new(|_| serde_json::json!({})),
+    }
 }
 
 /// Writes `value` as JSON to `path` (re-exported for the binaries).

@@ -2,7 +2,8 @@
 //! (normalised level 0 and two bilateral-filtered levels, plus metadata).
 
 use clap::{Parser, Subcommand};
-use rdsr_prep::cli::{self, RunArgs};
+use rdsr_formats::stage::RunArgs;
+use rdsr_prep::cli;
 use rdsr_prep::config::PrepConfig;
 use std::path::PathBuf;
 
@@ -84,7 +85,7 @@ fn run() -> anyhow::Result<i32> {
         }
         Cmd::Summary { out, keep_going } => {
             let list = rdsr_formats::stage::ObjectList::read(&out).map_err(anyhow::Error::msg)?;
-            cli::summary("prep", &out, &list, &[], 0.0, keep_going)
+            Ok(cli::prep_stage(&out).summary(&list, &[], 0.0, keep_going)?)
         }
     }
 }

@@ -2,7 +2,8 @@
 //! their six silhouette cameras) of every prepared object.
 
 use clap::{Parser, Subcommand};
-use rdsr_prep::cli::{self, RunArgs};
+use rdsr_formats::stage::RunArgs;
+use rdsr_prep::cli;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -44,7 +45,7 @@ fn run() -> anyhow::Result<i32> {
         Cmd::Run { args } => cli::views_run(&args),
         Cmd::Summary { out, keep_going } => {
             let list = rdsr_formats::stage::ObjectList::read(&out).map_err(anyhow::Error::msg)?;
-            cli::summary("views", &out, &list, &[], 0.0, keep_going)
+            Ok(cli::views_stage(&out).summary(&list, &[], 0.0, keep_going)?)
         }
     }
 }

@@ -1,0 +1,89 @@
+//! `rdsr-render`: per object, the normal maps, depth, masks and six-view
+//! silhouettes of every level and front view (and the sketches when the NPR
+//! stage made them), as one WebDataset shard; then the collection manifest.
+
+use clap::{Parser, Subcommand};
+use rdsr_formats::stage::{finish, run_selected, ObjectList, RunArgs, StageDef};
+use rdsr_npr::samples::{render_object, shard_path};
+use rdsr_prep::config::PrepConfig;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(version, about = "Render the shards of every prepared object (normal maps, depth, masks, silhouettes)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Render OUT/shards/<split>/<object>.tar for the listed objects, then summary/render.json.
+    Run {
+        #[command(flatten)]
+        args: RunArgs,
+    },
+    /// Write OUT/shards/manifest.json for the shards present.
+    Manifest {
+        #[arg(long, default_value = "build")]
+        out: PathBuf,
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Rewrite summary/render.json from the outputs on disk.
+    Summary {
+        #[arg(long, default_value = "build")]
+        out: PathBuf,
+        #[arg(long)]
+        keep_going: bool,
+    },
+}
+
+fn stage(out: &std::path::Path) -> StageDef<'_> {
+    StageDef {
+        name: "render",
+        out,
+        done: Box::new(move |o| shard_path(out, o).is_file()),
+        stats: Box::new(|_| serde_json::json!({})),
+    }
+}
+
+fn main() {
+    let code = match run() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("rdsr-render: error: {e:#}");
+            2
+        }
+    };
+    std::process::exit(code);
+}
+
+fn run() -> anyhow::Result<i32> {
+    match Cli::parse().cmd {
+        Cmd::Run { args } => {
+            let t = Instant::now();
+            let list = ObjectList::read(&args.out).map_err(anyhow::Error::msg)?;
+            let outcomes = run_selected("render", &args, &list, |o| {
+                render_object(o, &args.out).map(|_| ()).map_err(|e| format!("{e:#}"))
+            })
+            .map_err(anyhow::Error::msg)?;
+            Ok(finish(&stage(&args.out), &args, &list, &outcomes, t)?)
+        }
+        Cmd::Manifest { out, config } => {
+            let cfg = PrepConfig::load_or_default(config.as_deref())?;
+            let m = rdsr_npr::manifest::write_manifest(&out, serde_json::to_value(&cfg)?)?;
+            println!(
+                "manifest: {} shards, samples {:?} -> {}",
+                m.shards.len(),
+                m.samples,
+                out.join("shards/manifest.json").display()
+            );
+            Ok(0)
+        }
+        Cmd::Summary { out, keep_going } => {
+            let list = ObjectList::read(&out).map_err(anyhow::Error::msg)?;
+            Ok(stage(&out).summary(&list, &[], 0.0, keep_going)?)
+        }
+    }
+}

@@ -1,0 +1,94 @@
+//! The front-view images of a sample by ray casting one ray per pixel
+//! centre (DESIGN.md section 3): mask, camera-space shading-normal map and
+//! 16-bit depth.
+
+use crate::bvh::MeshBvh;
+use glam::DVec3;
+use rayon::prelude::*;
+use rdsr_formats::{Camera, Mesh};
+use serde::{Deserialize, Serialize};
+
+/// Linear 16-bit depth: `value = 1 + round((z - z_min) / (z_max - z_min) * 65534)`,
+/// clamped to 1..=65535, `z` the camera-space distance along -z; 0 is background.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DepthMapping {
+    pub z_min: f64,
+    pub z_max: f64,
+}
+
+impl DepthMapping {
+    pub fn encode(&self, z: f64) -> u16 {
+        let q = ((z - self.z_min) / (self.z_max - self.z_min) * 65534.0).round();
+        (1.0 + q.clamp(0.0, 65534.0)) as u16
+    }
+
+    /// The depth of an encoded value (`None` for background).
+    pub fn decode(&self, v: u16) -> Option<f64> {
+        (v != 0).then(|| self.z_min + (v as f64 - 1.0) / 65534.0 * (self.z_max - self.z_min))
+    }
+}
+
+/// Front-view images, row-major from the top-left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrontImages {
+    /// 255 where a ray hits the object.
+    pub mask: Vec<u8>,
+    /// RGB8 of (n + 1) / 2 for the camera-space shading normal; black background.
+    pub normal: Vec<u8>,
+    pub depth: Vec<u16>,
+}
+
+/// Casts the rays of `cam` at the object scaled by `scale` about the origin.
+/// `normals` are the per-vertex shading normals, interpolated by barycentrics.
+pub fn render_front(bvh: &MeshBvh, mesh: &Mesh, normals: &[DVec3], cam: &Camera, scale: f64, depth: &DepthMapping) -> FrontImages {
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let frame = cam.frame();
+    // The object is scaled by s: cast from eye / s in object space; a hit at
+    // t there is at s t in world space along the same direction.
+    let origin = frame.eye / scale;
+    let rows: Vec<(Vec<u8>, Vec<u8>, Vec<u16>)> = (0..h)
+        .into_par_iter()
+        .map(|i| {
+            let mut mask = vec![0u8; w];
+            let mut normal = vec![0u8; 3 * w];
+            let mut dep = vec![0u16; w];
+            for j in 0..w {
+                let d = cam.ray_world(i as f64, j as f64);
+                let Some(hit) = bvh.closest_hit(origin, d, 0.0, f32::INFINITY) else { continue };
+                let f = mesh.faces[hit.face as usize];
+                let (b1, b2) = (hit.b1 as f64, hit.b2 as f64);
+                let n = (normals[f[0] as usize] * (1.0 - b1 - b2) + normals[f[1] as usize] * b1 + normals[f[2] as usize] * b2).normalize_or_zero();
+                let n_cam = DVec3::new(n.dot(frame.right), n.dot(frame.up), -n.dot(frame.forward));
+                mask[j] = 255;
+                for k in 0..3 {
+                    normal[3 * j + k] = ((n_cam[k] + 1.0) * 0.5 * 255.0).round().clamp(0.0, 255.0) as u8;
+                }
+                let z = (hit.t as f64 * scale) * d.dot(frame.forward);
+                dep[j] = depth.encode(z);
+            }
+            (mask, normal, dep)
+        })
+        .collect();
+    let mut out = FrontImages { mask: Vec::with_capacity(w * h), normal: Vec::with_capacity(3 * w * h), depth: Vec::with_capacity(w * h) };
+    for (m, n, d) in rows {
+        out.mask.extend(m);
+        out.normal.extend(n);
+        out.depth.extend(d);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn depth_round_trip() {
+        let m = DepthMapping { z_min: 1.8, z_max: 4.2 };
+        assert_eq!(m.encode(1.8), 1);
+        assert_eq!(m.encode(4.2), 65535);
+        assert_eq!(m.encode(0.0), 1);
+        assert!((m.decode(m.encode(3.0)).unwrap() - 3.0).abs() < 2.4 / 65534.0);
+        assert_eq!(m.decode(0), None);
+    }
+}
