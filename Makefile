@@ -3,7 +3,7 @@
 #   make                      the main job on the built-in example data (data/example)
 #   make test                 all tests (Rust and the Python oracles)
 #   make <stage> COLLECTION=<zip or folder> OUT=<dir>
-#       stages: prep, views (each implies the ones before it)
+#       stages: prep, views, render (each implies the ones before it)
 #   make bench | fuzz | fetch-psb | clean
 #
 # Each stage has one target per object (see mk/objects.mk), so `make -j2`
@@ -23,14 +23,14 @@ FUZZ_SECONDS ?= 60
 export COLLECTION OUT CONFIG BIN
 
 KEEP := $(if $(KEEP_GOING),--keep-going,)
-BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views
+BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-render
 
-.PHONY: all prep views prep-objects views-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
+.PHONY: all prep views render prep-objects views-objects render-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
 
-all: views
+all: render
 
 bins:
-	$(CARGO) build --release --locked -p rdsr-prep
+	$(CARGO) build --release --locked -p rdsr-prep -p rdsr-npr
 
 $(BINS): bins
 
@@ -55,6 +55,12 @@ prep-objects: $(OUT)/objects.mk
 
 views-objects: prep-objects
 	+@$(MAKE) --no-print-directory -f mk/objects.mk views-objects
+	@$(BIN)/rdsr-views summary --out "$(OUT)" --keep-going > /dev/null
+
+render: views-objects
+	+@$(MAKE) --no-print-directory -f mk/objects.mk render-objects
+	$(BIN)/rdsr-render manifest --out "$(OUT)" --config "$(CONFIG)"
+	$(BIN)/rdsr-render summary --out "$(OUT)" $(KEEP)
 
 # --- tests -------------------------------------------------------------------
 

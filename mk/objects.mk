@@ -7,14 +7,23 @@ include $(OUT)/objects.mk
 
 PREP_TARGETS := $(OBJECTS:%=$(OUT)/prep/%/meta.json)
 VIEWS_TARGETS := $(OBJECTS:%=$(OUT)/views/%.json)
+# SHARDS (written by `rdsr-prep list`) are $(OUT)/shards/<split>/<object>.tar.
+RENDER_TARGETS := $(SHARDS)
 RUN_FLAGS := --out "$(OUT)" --config "$(CONFIG)" --keep-going --no-summary --quiet --threads 1
 
-.PHONY: prep-objects views-objects
+.PHONY: prep-objects views-objects render-objects
 prep-objects: $(PREP_TARGETS)
 views-objects: $(VIEWS_TARGETS)
+render-objects: $(RENDER_TARGETS)
 
 $(OUT)/prep/%/meta.json: $(CONFIG)
 	@$(BIN)/rdsr-prep run --collection "$(COLLECTION)" $(RUN_FLAGS) --object $*
 
 $(OUT)/views/%.json: $(OUT)/prep/%/meta.json $(CONFIG)
 	@$(BIN)/rdsr-views run $(RUN_FLAGS) --object $*
+
+# A shard depends on its object's views and on its sketches once the NPR
+# stage has written them, so shards gain sketches when they appear.
+.SECONDEXPANSION:
+$(OUT)/shards/%.tar: $(OUT)/views/$$(notdir $$*).json $$(wildcard $(OUT)/sketches/$$(notdir $$*).tar)
+	@$(BIN)/rdsr-render run $(subst --config "$(CONFIG)",,$(RUN_FLAGS)) --object $(notdir $*)

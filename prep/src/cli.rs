@@ -57,6 +57,11 @@ pub fn list(collection: &Path, out: &Path, cfg: &PrepConfig) -> Result<ObjectLis
         mk.push_str(&o.object);
     }
     mk.push('\n');
+    mk.push_str("SHARDS :=");
+    for o in &list.objects {
+        mk.push_str(&format!(" \\\n  $(OUT)/shards/{}/{}.tar", o.split, o.object));
+    }
+    mk.push('\n');
     for o in &list.objects {
         let dep = col.dependency(&o.path);
         mk.push_str(&format!("$(OUT)/prep/{}/meta.json: {}\n", o.object, make_escape(&dep.to_string_lossy())));
