@@ -121,6 +121,32 @@ impl Camera {
     }
 }
 
+/// The world-space rays of a camera's pixels with the frame and the field
+/// of view worked out once (what [`Camera::ray_world`] does per call).
+pub struct PixelRays {
+    frame: Frame,
+    tx: f64,
+    ty: f64,
+    width: f64,
+    height: f64,
+}
+
+impl PixelRays {
+    pub fn new(cam: &Camera) -> Self {
+        let t = (cam.fov_y_deg.to_radians() * 0.5).tan();
+        let a = cam.width as f64 / cam.height as f64;
+        Self { frame: cam.frame(), tx: t * a, ty: t, width: cam.width as f64, height: cam.height as f64 }
+    }
+
+    /// Unit world direction through the centre of pixel (row `i`, column `j`).
+    #[inline]
+    pub fn world(&self, i: usize, j: usize) -> DVec3 {
+        let x = (2.0 * (j as f64 + 0.5) / self.width - 1.0) * self.tx;
+        let y = (1.0 - 2.0 * (i as f64 + 0.5) / self.height) * self.ty;
+        (self.frame.right * x + self.frame.up * y + self.frame.forward).normalize()
+    }
+}
+
 /// Row-major rows of a matrix (for JSON: `m[row][col]`, column vectors).
 pub fn mat4_rows(m: &DMat4) -> [[f64; 4]; 4] {
     let t = m.transpose();
@@ -193,6 +219,15 @@ mod tests {
         let ndc = clip.truncate() / clip.w;
         assert!((ndc.x - (-1.0 + 1.0 / 128.0)).abs() < 1e-12);
         assert!((ndc.y - (1.0 - 1.0 / 128.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pixel_rays_match_ray_world() {
+        let c = Camera { position: [1.0, 2.0, 2.0], target: [0.1, 0.0, 0.0], up: [0.0, 0.0, 1.0], fov_y_deg: 40.0, width: 64, height: 32 };
+        let r = PixelRays::new(&c);
+        for (i, j) in [(0, 0), (31, 63), (10, 20)] {
+            assert!((r.world(i, j) - c.ray_world(i as f64, j as f64)).length() < 1e-14);
+        }
     }
 
     #[test]

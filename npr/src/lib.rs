@@ -7,3 +7,5 @@ pub mod raster;
 pub mod manifest;
 pub mod render;
 pub mod samples;
+pub mod preview;
+pub mod font;

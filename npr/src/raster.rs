@@ -7,41 +7,97 @@
 use glam::DVec3;
 use rdsr_formats::{Camera, Mesh};
 
-/// Pixel coordinates (column, row; pixel centres at integers) and the
-/// distance in front of the camera of the object point `p` scaled by `scale`.
+/// Projection of object points into pixel coordinates of one camera.
+pub struct Projector {
+    frame: rdsr_formats::camera::Frame,
+    /// Pixels per unit of x / z and y / z, and the principal point.
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    scale: f64,
+}
+
+impl Projector {
+    pub fn new(cam: &Camera, scale: f64) -> Self {
+        let t = (cam.fov_y_deg.to_radians() * 0.5).tan();
+        let a = cam.width as f64 / cam.height as f64;
+        let (w, h) = (cam.width as f64, cam.height as f64);
+        Self { frame: cam.frame(), fx: w * 0.5 / (t * a), fy: h * 0.5 / t, cx: w * 0.5 - 0.5, cy: h * 0.5 - 0.5, scale }
+    }
+
+    /// Column, row (pixel centres at integers) and distance in front of the
+    /// camera of the object point `p` scaled by `scale`.
+    #[inline]
+    pub fn project(&self, p: DVec3) -> (f64, f64, f64) {
+        let rel = p * self.scale - self.frame.eye;
+        let zf = rel.dot(self.frame.forward);
+        (self.cx + self.fx * rel.dot(self.frame.right) / zf, self.cy - self.fy * rel.dot(self.frame.up) / zf, zf)
+    }
+}
+
+/// Smallest integer >= x, for |x| well inside i64 (no libm call).
 #[inline]
-pub fn project(cam: &Camera, frame: &rdsr_formats::camera::Frame, p: DVec3, scale: f64) -> (f64, f64, f64) {
-    let t = (cam.fov_y_deg.to_radians() * 0.5).tan();
-    let a = cam.width as f64 / cam.height as f64;
-    let rel = p * scale - frame.eye;
-    let zf = rel.dot(frame.forward);
-    let x = rel.dot(frame.right) / (zf * t * a);
-    let y = rel.dot(frame.up) / (zf * t);
-    ((x + 1.0) * cam.width as f64 * 0.5 - 0.5, (1.0 - y) * cam.height as f64 * 0.5 - 0.5, zf)
+fn ceil_i(x: f64) -> i64 {
+    let c = x as i64;
+    if (c as f64) < x { c + 1 } else { c }
+}
+
+/// Largest integer <= x.
+#[inline]
+fn floor_i(x: f64) -> i64 {
+    let c = x as i64;
+    if (c as f64) > x { c - 1 } else { c }
+}
+
+/// Which faces can be skipped when filling a silhouette.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Culling {
+    /// Draw every face (any mesh).
+    None,
+    /// Draw only faces whose counter-clockwise side faces the camera. Exact
+    /// for a closed, consistently and outward-oriented mesh: every ray that
+    /// hits it enters through such a face. Halves the work.
+    BackFaces,
+}
+
+impl Culling {
+    /// `BackFaces` when the topology guarantees it is exact, else `None`.
+    pub fn for_mesh(topology: &rdsr_formats::topology::Topology, volume: f64) -> Self {
+        if topology.closed && topology.edge_manifold && topology.inconsistently_oriented_edges == 0 && volume > 0.0 {
+            Culling::BackFaces
+        } else {
+            Culling::None
+        }
+    }
 }
 
 /// Binary silhouette (255 object, 0 background), row-major from the top-left.
 /// Triangles reaching behind the camera (closer than 1e-9) are skipped: the
 /// dataset cameras see the whole object in front of them.
-pub fn silhouette(mesh: &Mesh, cam: &Camera, scale: f64) -> Vec<u8> {
+pub fn silhouette(mesh: &Mesh, cam: &Camera, scale: f64, culling: Culling) -> Vec<u8> {
     let (w, h) = (cam.width as usize, cam.height as usize);
-    let frame = cam.frame();
-    let proj: Vec<(f64, f64, f64)> = mesh.positions.iter().map(|&p| project(cam, &frame, p, scale)).collect();
+    let pr = Projector::new(cam, scale);
+    let proj: Vec<(f64, f64, f64)> = mesh.positions.iter().map(|&p| pr.project(p)).collect();
     let mut img = vec![0u8; w * h];
     for f in &mesh.faces {
         let [a, b, c] = f.map(|i| proj[i as usize]);
         if a.2 <= 1e-9 || b.2 <= 1e-9 || c.2 <= 1e-9 {
             continue;
         }
+        let j0 = ceil_i(a.0.min(b.0).min(c.0)).max(0);
+        let j1 = floor_i(a.0.max(b.0).max(c.0)).min(w as i64 - 1);
+        let i0 = ceil_i(a.1.min(b.1).min(c.1)).max(0);
+        let i1 = floor_i(a.1.max(b.1).max(c.1)).min(h as i64 - 1);
+        if j0 > j1 || i0 > i1 {
+            continue; // no pixel centre inside the bounding box: most faces at 128x128
+        }
+        // Rows go down, so a counter-clockwise (front) face has negative area here.
         let area = (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
-        if area == 0.0 {
+        if area == 0.0 || (culling == Culling::BackFaces && area > 0.0) {
             continue;
         }
         let s = area.signum();
-        let j0 = a.0.min(b.0).min(c.0).ceil().max(0.0) as i64;
-        let j1 = a.0.max(b.0).max(c.0).floor().min(w as f64 - 1.0) as i64;
-        let i0 = a.1.min(b.1).min(c.1).ceil().max(0.0) as i64;
-        let i1 = a.1.max(b.1).max(c.1).floor().min(h as f64 - 1.0) as i64;
         for i in i0..=i1 {
             let y = i as f64;
             for j in j0..=j1 {

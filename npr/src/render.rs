@@ -46,6 +46,7 @@ pub fn render_front(bvh: &MeshBvh, mesh: &Mesh, normals: &[DVec3], cam: &Camera,
     // The object is scaled by s: cast from eye / s in object space; a hit at
     // t there is at s t in world space along the same direction.
     let origin = frame.eye / scale;
+    let rays = rdsr_formats::camera::PixelRays::new(cam);
     let rows: Vec<(Vec<u8>, Vec<u8>, Vec<u16>)> = (0..h)
         .into_par_iter()
         .map(|i| {
@@ -53,7 +54,7 @@ pub fn render_front(bvh: &MeshBvh, mesh: &Mesh, normals: &[DVec3], cam: &Camera,
             let mut normal = vec![0u8; 3 * w];
             let mut dep = vec![0u16; w];
             for j in 0..w {
-                let d = cam.ray_world(i as f64, j as f64);
+                let d = rays.world(i, j);
                 let Some(hit) = bvh.closest_hit(origin, d, 0.0, f32::INFINITY) else { continue };
                 let f = mesh.faces[hit.face as usize];
                 let (b1, b2) = (hit.b1 as f64, hit.b2 as f64);

@@ -4,7 +4,7 @@
 //! `shards/<split>/<object>.tar` (DESIGN.md section 5).
 
 use crate::bvh::MeshBvh;
-use crate::raster::silhouette;
+use crate::raster::{silhouette, Culling};
 use crate::render::{render_front, DepthMapping};
 use anyhow::{anyhow, Context, Result};
 use rayon::prelude::*;
@@ -83,6 +83,7 @@ pub fn render_object(entry: &ObjectEntry, out: &Path) -> Result<PathBuf> {
         let file = format!("level{level}.ply");
         let (mesh, normals, level_sha) = read_level(&prep.join(&file))?;
         let bvh = MeshBvh::new(&mesh);
+        let culling = Culling::for_mesh(&meta.topology, mesh.signed_volume());
         let samples: Vec<(String, Vec<(&str, Vec<u8>)>)> = views
             .views
             .par_iter()
@@ -128,7 +129,7 @@ pub fn render_object(entry: &ObjectEntry, out: &Path) -> Result<PathBuf> {
                 ];
                 const SIL: [&str; 6] = ["sil0.png", "sil1.png", "sil2.png", "sil3.png", "sil4.png", "sil5.png"];
                 for (k, c) in v.silhouettes.iter().enumerate().skip(1) {
-                    members.push((SIL[k], encode_l8(&silhouette(&mesh, &c.camera, v.object_scale), w, h)));
+                    members.push((SIL[k], encode_l8(&silhouette(&mesh, &c.camera, v.object_scale, culling), w, h)));
                 }
                 if let Some(s) = sketch {
                     members.push(("sketch.png", s));

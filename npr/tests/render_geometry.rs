@@ -6,7 +6,7 @@ use glam::DVec3;
 use rdsr_data::icosphere::icosphere;
 use rdsr_formats::Camera;
 use rdsr_npr::bvh::MeshBvh;
-use rdsr_npr::raster::silhouette;
+use rdsr_npr::raster::{silhouette, Culling};
 use rdsr_npr::render::{render_front, DepthMapping};
 
 fn camera(position: DVec3, up: DVec3) -> Camera {
@@ -37,7 +37,7 @@ fn sphere_silhouette_area_is_analytic() {
         let cam = camera(dir * 3.0, up);
         let want = analytic_area(scale, 3.0, &cam);
         let ray = count(&render_front(&bvh, &m, &n, &cam, scale, &DEPTH).mask) as f64;
-        let ras = count(&silhouette(&m, &cam, scale)) as f64;
+        let ras = count(&silhouette(&m, &cam, scale, Culling::BackFaces)) as f64;
         for got in [ray, ras] {
             assert!((got / want - 1.0).abs() < 0.01, "scale {scale}: {got} px vs analytic {want:.1}");
         }
@@ -95,7 +95,7 @@ fn six(m: &rdsr_formats::Mesh, p: DVec3, u: DVec3) -> Vec<Vec<u8>> {
     let r = (-p).cross(u).normalize();
     [(p, u), (-p, u), (-r, u), (r, u), (u, -p), (-u, p)]
         .iter()
-        .map(|&(d, up)| silhouette(m, &camera(d * 3.0, up), 1.0))
+        .map(|&(d, up)| silhouette(m, &camera(d * 3.0, up), 1.0, Culling::None))
         .collect()
 }
 
@@ -134,8 +134,10 @@ fn rasterised_silhouette_equals_ray_cast_mask() {
         let cam = camera(d * 3.0, d.any_orthonormal_vector());
         let scale = [0.8, 1.0, 1.2][k];
         let a = render_front(&bvh, &m, &n, &cam, scale, &DEPTH).mask;
-        let b = silhouette(&m, &cam, scale);
-        let diff = a.iter().zip(&b).filter(|(x, y)| x != y).count();
-        assert!(diff <= 2, "view {k}: {diff} pixels differ of {}", count(&a));
+        for culling in [Culling::None, Culling::BackFaces] {
+            let b = silhouette(&m, &cam, scale, culling);
+            let diff = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+            assert!(diff <= 2, "view {k} {culling:?}: {diff} pixels differ of {}", count(&a));
+        }
     }
 }
