@@ -23,11 +23,15 @@ FUZZ_SECONDS ?= 60
 export COLLECTION OUT CONFIG BIN
 
 KEEP := $(if $(KEEP_GOING),--keep-going,)
-BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-render
+BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-render $(BIN)/rdsr-preview
 
-.PHONY: all prep views render prep-objects views-objects render-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
+.PHONY: all preview prep views render prep-objects views-objects render-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
 
-all: render
+all: preview
+
+# A contact sheet of the shards (one row per object) to look at before training.
+preview: render
+	$(BIN)/rdsr-preview --all --out-dir "$(OUT)" --out "$(OUT)/preview.png"
 
 bins:
 	$(CARGO) build --release --locked -p rdsr-prep -p rdsr-npr

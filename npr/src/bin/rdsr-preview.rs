@@ -35,7 +35,7 @@ struct Cli {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1000))]
     samples: Option<u32>,
     /// Levels to show, comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = [0u32, 2])]
+    #[arg(long, value_delimiter = ',', default_value = "0,2")]
     levels: Vec<u32>,
     /// Pixel scale of the tiles and text.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=2))]
