@@ -359,3 +359,29 @@ pub fn finish(stage: &StageDef, args: &RunArgs, list: &ObjectList, outcomes: &[O
     }
     stage.summary(list, outcomes, t.elapsed().as_secs_f64(), args.keep_going)
 }
+
+/// Options of every stage's `summary` subcommand.
+#[derive(Debug, Clone, Args)]
+pub struct SummaryArgs {
+    #[arg(long, default_value = "build")]
+    pub out: PathBuf,
+    /// Exit 0 even when some objects failed.
+    #[arg(long)]
+    pub keep_going: bool,
+}
+
+/// `<stage> summary`: rewrites `summary/<stage>.json` from the outputs on disk.
+pub fn summary_from_disk(stage: &StageDef, args: &SummaryArgs) -> Result<i32, String> {
+    let list = ObjectList::read(&args.out)?;
+    stage.summary(&list, &[], 0.0, args.keep_going).map_err(|e| e.to_string())
+}
+
+/// Ends a binary: exits with `code`, or prints `<tool>: error: <e>` (with
+/// its causes) and exits 2.
+pub fn exit<E: std::fmt::Display>(tool: &str, result: Result<i32, E>) -> ! {
+    let code = result.unwrap_or_else(|e| {
+        eprintln!("{tool}: error: {e:#}");
+        2
+    });
+    std::process::exit(code)
+}

@@ -86,27 +86,17 @@ pub fn prep_object(col: &Collection, entry: &ObjectEntry, cfg: &PrepConfig, out:
     let (mesh, cleaning) = clean(&raw, &name).map_err(|e| e.to_string())?;
     let source_topology = topology(&raw);
     let topo = topology(&mesh);
-    let mut warnings = Vec::new();
-    if cleaning.degenerate_faces_flipped > 0 {
-        warnings.push(format!("resolved {} degenerate (zero-area) cap faces by edge flips", cleaning.degenerate_faces_flipped));
-    }
-    if cleaning.degenerate_faces_removed > 0 {
-        warnings.push(format!("removed {} degenerate (zero-area) faces", cleaning.degenerate_faces_removed));
-    }
-    if cleaning.unreferenced_vertices_removed > 0 {
-        warnings.push(format!("removed {} unreferenced vertices", cleaning.unreferenced_vertices_removed));
-    }
-    if topo.non_manifold_edges > 0 {
-        warnings.push(format!("{} non-manifold edges (more than two faces)", topo.non_manifold_edges));
-    }
-    if topo.boundary_edges > 0 {
-        warnings.push(format!("open mesh: {} boundary edges", topo.boundary_edges));
-    }
+    let counted = [
+        (cleaning.degenerate_faces_flipped, "degenerate (zero-area) cap faces resolved by edge flips"),
+        (cleaning.degenerate_faces_removed, "degenerate (zero-area) faces removed"),
+        (cleaning.unreferenced_vertices_removed, "unreferenced vertices removed"),
+        (topo.non_manifold_edges, "non-manifold edges (more than two faces)"),
+        (topo.boundary_edges, "boundary edges (open mesh)"),
+        (topo.inconsistently_oriented_edges, "inconsistently oriented edges"),
+    ];
+    let mut warnings: Vec<String> = counted.iter().filter(|(n, _)| *n > 0).map(|(n, what)| format!("{n} {what}")).collect();
     if topo.components > 1 {
         warnings.push(format!("{} connected components", topo.components));
-    }
-    if topo.inconsistently_oriented_edges > 0 {
-        warnings.push(format!("{} inconsistently oriented edges", topo.inconsistently_oriented_edges));
     }
     let (level0, normalisation) = normalise(&mesh);
     if topo.closed && level0.signed_volume() < 0.0 {

@@ -3,7 +3,7 @@
 //! stage made them), as one WebDataset shard; then the collection manifest.
 
 use clap::{Parser, Subcommand};
-use rdsr_formats::stage::{finish, run_selected, ObjectList, RunArgs, StageDef};
+use rdsr_formats::stage::{finish, run_selected, ObjectList, RunArgs, StageDef, summary_from_disk, SummaryArgs};
 use rdsr_npr::samples::{render_object, shard_path};
 use rdsr_prep::config::PrepConfig;
 use std::path::PathBuf;
@@ -31,12 +31,7 @@ enum Cmd {
         config: Option<PathBuf>,
     },
     /// Rewrite summary/render.json from the outputs on disk.
-    Summary {
-        #[arg(long, default_value = "build")]
-        out: PathBuf,
-        #[arg(long)]
-        keep_going: bool,
-    },
+    Summary(SummaryArgs),
 }
 
 fn stage(out: &std::path::Path) -> StageDef<'_> {
@@ -49,14 +44,7 @@ fn stage(out: &std::path::Path) -> StageDef<'_> {
 }
 
 fn main() {
-    let code = match run() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("rdsr-render: error: {e:#}");
-            2
-        }
-    };
-    std::process::exit(code);
+    rdsr_formats::stage::exit("rdsr-render", run())
 }
 
 fn run() -> anyhow::Result<i32> {
@@ -81,9 +69,6 @@ fn run() -> anyhow::Result<i32> {
             );
             Ok(0)
         }
-        Cmd::Summary { out, keep_going } => {
-            let list = ObjectList::read(&out).map_err(anyhow::Error::msg)?;
-            Ok(stage(&out).summary(&list, &[], 0.0, keep_going)?)
-        }
+        Cmd::Summary(a) => summary_from_disk(&stage(&a.out), &a).map_err(anyhow::Error::msg),
     }
 }

@@ -2,7 +2,7 @@
 //! (normalised level 0 and two bilateral-filtered levels, plus metadata).
 
 use clap::{Parser, Subcommand};
-use rdsr_formats::stage::RunArgs;
+use rdsr_formats::stage::{summary_from_disk, RunArgs, SummaryArgs};
 use rdsr_prep::cli;
 use rdsr_prep::config::PrepConfig;
 use std::path::PathBuf;
@@ -49,23 +49,11 @@ enum Cmd {
         repeat: usize,
     },
     /// Rewrite summary/prep.json from the outputs on disk.
-    Summary {
-        #[arg(long, default_value = "build")]
-        out: PathBuf,
-        #[arg(long)]
-        keep_going: bool,
-    },
+    Summary(SummaryArgs),
 }
 
 fn main() {
-    let code = match run() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("rdsr-prep: error: {e:#}");
-            2
-        }
-    };
-    std::process::exit(code);
+    rdsr_formats::stage::exit("rdsr-prep", run())
 }
 
 fn run() -> anyhow::Result<i32> {
@@ -83,9 +71,6 @@ fn run() -> anyhow::Result<i32> {
             println!("{secs:.6}");
             Ok(0)
         }
-        Cmd::Summary { out, keep_going } => {
-            let list = rdsr_formats::stage::ObjectList::read(&out).map_err(anyhow::Error::msg)?;
-            Ok(cli::prep_stage(&out).summary(&list, &[], 0.0, keep_going)?)
-        }
+        Cmd::Summary(a) => summary_from_disk(&cli::prep_stage(&a.out), &a).map_err(anyhow::Error::msg),
     }
 }

@@ -2,9 +2,8 @@
 //! their six silhouette cameras) of every prepared object.
 
 use clap::{Parser, Subcommand};
-use rdsr_formats::stage::RunArgs;
+use rdsr_formats::stage::{summary_from_disk, RunArgs, SummaryArgs};
 use rdsr_prep::cli;
-use std::path::PathBuf;
 
 #[derive(Parser)]
 #[command(version, about = "Choose the 36 PCA front views of every prepared object")]
@@ -21,31 +20,16 @@ enum Cmd {
         args: RunArgs,
     },
     /// Rewrite summary/views.json from the outputs on disk.
-    Summary {
-        #[arg(long, default_value = "build")]
-        out: PathBuf,
-        #[arg(long)]
-        keep_going: bool,
-    },
+    Summary(SummaryArgs),
 }
 
 fn main() {
-    let code = match run() {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("rdsr-views: error: {e:#}");
-            2
-        }
-    };
-    std::process::exit(code);
+    rdsr_formats::stage::exit("rdsr-views", run())
 }
 
 fn run() -> anyhow::Result<i32> {
     match Cli::parse().cmd {
         Cmd::Run { args } => cli::views_run(&args),
-        Cmd::Summary { out, keep_going } => {
-            let list = rdsr_formats::stage::ObjectList::read(&out).map_err(anyhow::Error::msg)?;
-            Ok(cli::views_stage(&out).summary(&list, &[], 0.0, keep_going)?)
-        }
+        Cmd::Summary(a) => summary_from_disk(&cli::views_stage(&a.out), &a).map_err(anyhow::Error::msg),
     }
 }
