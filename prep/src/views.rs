@@ -113,39 +113,12 @@ pub(crate) mod tests {
     use rdsr_formats::Mesh;
 
     /// An icosphere of `level` subdivisions scaled to semi-axes `r`.
-    pub fn ellipsoid(r: [f64; 3], level: usize) -> Mesh {
-        let t = (1.0 + 5f64.sqrt()) / 2.0;
-        let mut pos: Vec<DVec3> = [
-            [-1.0, t, 0.0], [1.0, t, 0.0], [-1.0, -t, 0.0], [1.0, -t, 0.0],
-            [0.0, -1.0, t], [0.0, 1.0, t], [0.0, -1.0, -t], [0.0, 1.0, -t],
-            [t, 0.0, -1.0], [t, 0.0, 1.0], [-t, 0.0, -1.0], [-t, 0.0, 1.0],
-        ]
-        .iter()
-        .map(|p| DVec3::from(*p).normalize())
-        .collect();
-        let mut faces: Vec<[u32; 3]> = vec![
-            [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-            [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-            [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
-        ];
-        for _ in 0..level {
-            let mut mid = std::collections::HashMap::new();
-            let mut next = Vec::new();
-            for f in &faces {
-                let mut m = [0u32; 3];
-                for k in 0..3 {
-                    let (a, b) = (f[k], f[(k + 1) % 3]);
-                    m[k] = *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                        pos.push(((pos[a as usize] + pos[b as usize]) * 0.5).normalize());
-                        pos.len() as u32 - 1
-                    });
-                }
-                next.extend([[f[0], m[0], m[2]], [f[1], m[1], m[0]], [f[2], m[2], m[1]], [m[0], m[1], m[2]]]);
-            }
-            faces = next;
+    pub fn ellipsoid(r: [f64; 3], level: u32) -> Mesh {
+        let mut m = rdsr_data::icosphere::icosphere(level);
+        for p in &mut m.positions {
+            *p *= DVec3::from(r);
         }
-        let pos = pos.into_iter().map(|p| p * DVec3::from(r)).collect();
-        Mesh::new(pos, faces)
+        m
     }
 
     fn cfg() -> ViewsConfig {
