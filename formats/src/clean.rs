@@ -99,6 +99,13 @@ pub fn clean(mesh: &Mesh, name: &str) -> Result<(Mesh, CleanReport), MeshError> 
     }
     let (lo, hi) = mesh.bounds();
     let eps = 1e-12 * (hi - lo).length_squared();
+    if !eps.is_finite() {
+        return Err(MeshError::new(
+            name,
+            None,
+            K::NonFinite(format!("coordinates up to {:e}: face areas overflow double precision", lo.abs().max(hi.abs()).max_element())),
+        ));
+    }
     let mut all = mesh.faces.clone();
     let flipped = flip_caps(&mesh.positions, &mut all, eps);
     let faces: Vec<[u32; 3]> = all

@@ -7,71 +7,87 @@ use glam::DVec3;
 use std::collections::HashMap;
 use std::io::Write;
 
-/// Parses OBJ text. `triangulate` alone (no `single_index`), so vt/vn do not
-/// duplicate positions. tobj splits the file into one model per `o`/`g`
-/// group, each with its own vertex list: the models are concatenated and
-/// bit-identical positions welded, which restores the sharing across group
-/// boundaries of the original index space.
+/// Parses OBJ text: positions and faces only. Faces go through `tobj`
+/// (`triangulate` alone, no `single_index`, so vt/vn do not duplicate
+/// positions). A first pass of our own checks what tobj reports only
+/// vaguely or not at all, with the line: coordinates (NaN, inf, not a
+/// number), faces with fewer than 3 vertices, face indices out of range; it
+/// also keeps the file's vertex list as it is (tobj renumbers per group in
+/// order of use and drops unused vertices, which would hide them from
+/// cleaning) and drops `l`/`p` statements, which tobj would read as faces.
+/// tobj's positions are mapped back to file indices by their exact f32 bits.
 pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
-    let err = |kind| MeshError::new(name, None, kind);
-    // tobj reports faces with fewer than 3 vertices only through its
-    // triangulation; check the face statements first for a precise error.
+    let err = |line: Option<usize>, kind| MeshError::new(name, line, kind);
     let text = String::from_utf8_lossy(bytes);
+    let total_v = text.lines().filter(|l| l.split_whitespace().next() == Some("v")).count();
+    let mut positions = Vec::with_capacity(total_v);
+    let mut first_index: HashMap<[u32; 3], u32> = HashMap::with_capacity(total_v);
+    let mut kept = String::with_capacity(text.len());
     for (i, line) in text.lines().enumerate() {
-        let mut it = line.split_whitespace();
-        if it.next() == Some("f") {
-            let n = it.take_while(|t| !t.starts_with('#')).count();
-            if n < 3 {
-                return Err(MeshError::new(name, Some(i + 1), K::FaceTooSmall(n)));
+        let l = Some(i + 1);
+        let content = line.split('#').next().unwrap_or("");
+        let mut it = content.split_whitespace();
+        match it.next() {
+            Some("v") => {
+                let mut p = [0f32; 3];
+                for (k, c) in p.iter_mut().enumerate() {
+                    let t = it.next().ok_or_else(|| {
+                        err(l, K::CountMismatch(format!("vertex {} has {k} coordinates, expected 3", positions.len())))
+                    })?;
+                    *c = t.parse::<f32>().map_err(|_| {
+                        err(l, K::BadNumber(format!("vertex {} coordinate '{}'", positions.len(), crate::off::truncate(t))))
+                    })?;
+                    if !c.is_finite() {
+                        return Err(err(l, K::NonFinite(format!("vertex {} coordinate '{t}'", positions.len()))));
+                    }
+                }
+                first_index.entry(p.map(f32::to_bits)).or_insert(positions.len() as u32);
+                positions.push(DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
             }
+            Some("f") => {
+                let mut n = 0;
+                for t in it {
+                    n += 1;
+                    let v = t.split('/').next().unwrap_or("");
+                    let idx: i64 = v.parse().map_err(|_| err(l, K::BadNumber(format!("face index '{}'", crate::off::truncate(t)))))?;
+                    let ok = if idx > 0 { idx as usize <= total_v } else { idx < 0 && idx.unsigned_abs() as usize <= positions.len() };
+                    if !ok {
+                        return Err(err(l, K::IndexOutOfRange { index: idx, vertex_count: total_v }));
+                    }
+                }
+                if n < 3 {
+                    return Err(err(l, K::FaceTooSmall(n)));
+                }
+            }
+            Some("l") | Some("p") => continue, // polylines and points are not surface
+            _ => {}
         }
+        kept.push_str(content);
+        kept.push('\n');
     }
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ..Default::default()
-    };
-    let mut reader = std::io::BufReader::new(bytes);
+    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+    let mut reader = std::io::BufReader::new(kept.as_bytes());
     let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Ok(Default::default()))
-        .map_err(|e| err(K::Format(format!("OBJ: {e}"))))?;
-    let mut positions = Vec::new();
+        .map_err(|e| err(None, K::Format(format!("OBJ: {e}"))))?;
     let mut faces = Vec::new();
-    let mut weld: HashMap<[u64; 3], u32> = HashMap::new();
     for model in &models {
         let m = &model.mesh;
-        let mut local = Vec::with_capacity(m.positions.len() / 3);
-        for p in m.positions.chunks_exact(3) {
-            let v = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-            if !v.is_finite() {
-                return Err(err(K::NonFinite(format!(
-                    "vertex {} = {:?}",
-                    positions.len(),
-                    p
-                ))));
-            }
-            let key = [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
-            let id = if models.len() > 1 {
-                *weld.entry(key).or_insert_with(|| {
-                    positions.push(v);
-                    (positions.len() - 1) as u32
-                })
-            } else {
-                positions.push(v);
-                (positions.len() - 1) as u32
-            };
-            local.push(id);
-        }
+        let local: Vec<u32> = m
+            .positions
+            .chunks_exact(3)
+            .map(|p| {
+                let key = [p[0].to_bits(), p[1].to_bits(), p[2].to_bits()];
+                first_index.get(&key).copied().ok_or_else(|| err(None, K::Format("OBJ: tobj returned an unknown position".into())))
+            })
+            .collect::<Result<_, _>>()?;
         for t in m.indices.chunks(3) {
             if t.len() < 3 {
-                return Err(err(K::FaceTooSmall(t.len())));
+                return Err(err(None, K::FaceTooSmall(t.len())));
             }
             let mut f = [0u32; 3];
             for k in 0..3 {
                 f[k] = *local.get(t[k] as usize).ok_or_else(|| {
-                    err(K::IndexOutOfRange {
-                        index: t[k] as i64,
-                        vertex_count: local.len(),
-                    })
+                    err(None, K::IndexOutOfRange { index: t[k] as i64, vertex_count: local.len() })
                 })?;
             }
             faces.push(f);

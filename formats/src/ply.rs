@@ -108,6 +108,38 @@ fn ply_error(name: &str, e: ply_rs_bw::parser::ParseError) -> MeshError {
     MeshError::new(name, e.line(), kind)
 }
 
+/// ply-rs-bw keys an element's properties by name, so a repeated name would
+/// be read with the wrong record size and silently misparsed: refuse it.
+fn check_unique_properties(bytes: &[u8], name: &str) -> Result<(), MeshError> {
+    let head = &bytes[..bytes.len().min(1 << 16)];
+    let text = String::from_utf8_lossy(head);
+    let mut element = String::new();
+    let mut seen: Vec<String> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let t: Vec<&str> = line.split_whitespace().collect();
+        match t.first().copied() {
+            Some("end_header") => break,
+            Some("element") => {
+                element = t.get(1).unwrap_or(&"").to_string();
+                seen.clear();
+            }
+            Some("property") => {
+                let prop = t.last().unwrap_or(&"").to_string();
+                if seen.contains(&prop) {
+                    return Err(MeshError::new(
+                        name,
+                        Some(i + 1),
+                        K::BadHeader(format!("element '{element}' declares property '{prop}' twice")),
+                    ));
+                }
+                seen.push(prop);
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 /// Parses a PLY file into polygons, validating counts, indices and coordinates.
 pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshError> {
     let err = |kind| MeshError::new(name, None, kind);
@@ -115,6 +147,7 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
     let header = Parser::<Skip>::new()
         .read_header(&mut reader)
         .map_err(|e| ply_error(name, e))?;
+    check_unique_properties(bytes, name)?;
     // Declared counts are checked against the bytes left before any
     // allocation: a vertex takes at least 3 bytes (binary) and a face at least 4.
     let payload_len = bytes.len();
