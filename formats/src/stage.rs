@@ -353,11 +353,16 @@ where
 /// Writes the summary unless `--no-summary`; returns the exit code (1 when
 /// objects failed, unless `--keep-going`).
 pub fn finish(stage: &StageDef, args: &RunArgs, list: &ObjectList, outcomes: &[Outcome], t: Instant) -> std::io::Result<i32> {
+    let failed = outcomes.iter().any(|o| o.error.is_some());
+    let own_code = if failed && !args.keep_going { 1 } else { 0 };
     if args.no_summary {
-        let failed = outcomes.iter().any(|o| o.error.is_some());
-        return Ok(if failed && !args.keep_going { 1 } else { 0 });
+        return Ok(own_code);
     }
-    stage.summary(list, outcomes, t.elapsed().as_secs_f64(), args.keep_going)
+    let code = stage.summary(list, outcomes, t.elapsed().as_secs_f64(), args.keep_going)?;
+    // With a selection (--object, a cluster shard) only the selected objects
+    // decide the exit code; the summary still covers the whole collection.
+    let selected = !args.objects.is_empty() || args.shard_index.is_some();
+    Ok(if selected { own_code } else { code })
 }
 
 /// Options of every stage's `summary` subcommand.
