@@ -14,6 +14,7 @@ Needs target/release/rdsr-{prep,views} (`make bins`) and the shared folder
 
 import datetime
 import hashlib
+import json
 import os
 import platform
 import re
@@ -30,7 +31,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 
-from conftest import BIN, PSB_SAMPLE, PSB_ZIP, ROOT, read_off  # noqa: E402
+import conftest  # noqa: E402
+from conftest import BIN, PSB_ZIP, ROOT, read_off  # noqa: E402
 import smoothing_compare  # noqa: E402
 
 RESULTS = ROOT / "tests" / "bench" / "results" / "prep.md"
@@ -40,6 +42,7 @@ SUBSET_STEP = 10  # every 10th Princeton id (sorted): 38 meshes
 GOAL_S = 60.0
 TIME = Path("/usr/bin/time")
 RSS_HOW = "`/usr/bin/time -f %M`" if TIME.is_file() else "`os.wait4`, an upper bound: it includes this Python process"
+USED_CONFIG = None  # the config recorded by section 1's outputs (for section 2's text)
 CATEGORIES = ["human", "cup", "glasses", "airplane", "ant", "chair", "octopus", "table",
               "teddy", "hand", "plier", "fish", "bird", "spring", "armadillo", "bust",
               "mech", "bearing", "vase", "fourleg"]
@@ -85,10 +88,10 @@ def timed(cmd, logfile, env=None):
     return dict(wall=wall, cpu=cpu, rss=rss_kib / 1024.0, rc=rc)
 
 
-def binaries_digest():
+def binaries_digest(where=None):
     h = hashlib.sha256()
     for b in ("rdsr-prep", "rdsr-views"):
-        h.update((BIN / b).read_bytes())
+        h.update(((where or BIN) / b).read_bytes())
     return h.hexdigest()[:12]
 
 
@@ -188,6 +191,10 @@ def bench_collection(work):
         last_out = out
     res["last_out"] = last_out
     res["load_after"] = load()
+    global USED_CONFIG
+    meta = next((last_out / "prep").glob("*/meta.json"), None)
+    if meta is not None:
+        USED_CONFIG = json.loads(meta.read_text()).get("config")
     return res
 
 
@@ -196,10 +203,11 @@ def bench_make(work, direct_out):
     res = {"load_before": load()}
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     out = work / "make-out"
-    # CARGO=true: the `bins` step is a no-op, so make runs the very binaries measured
-    # above (and no build is timed) even if the sources changed meanwhile.
-    cmd = ["make", "--no-print-directory", "-j2", "views", f"COLLECTION={PSB_ZIP}", f"OUT={out}", "CARGO=true"]
-    res["cmd"] = f"make -j2 views COLLECTION={rel(PSB_ZIP)} OUT=$TMP CARGO=true"
+    # CARGO=true BIN=<the copy>: the `bins` step is a no-op, and make runs the very
+    # binaries measured above (and times no build) even if the sources changed meanwhile.
+    cmd = ["make", "--no-print-directory", "-j2", "views", f"COLLECTION={PSB_ZIP}", f"OUT={out}", "CARGO=true",
+           f"BIN={BIN}"]
+    res["cmd"] = f"make -j2 views COLLECTION={rel(PSB_ZIP)} OUT=$TMP CARGO=true BIN=$COPY"
     lf = work / "make-views.log"
     log("make -j2 views ...")
     try:
@@ -270,8 +278,8 @@ def section_collection(work):
     lines.append("### Through make")
     lines.append("")
     lines.append("How users run it: one process per object and stage (`--threads 1`), two at a time, plus "
-                 "`rdsr-prep list` and the summaries. `CARGO=true` skips make's `cargo build` step, so that "
-                 "this runs the binaries measured above and times no build.")
+                 "`rdsr-prep list` and the summaries. `CARGO=true BIN=<the copy>` skip make's `cargo build` step "
+                 "and run the binaries measured above, so no build is timed.")
     lines.append("")
     if "cmd" in m:
         lines.append(f"`{m['cmd']}`")
@@ -309,14 +317,20 @@ def subset(z):
 
 
 def smoothing_params():
+    """The smoothing parameters of the measured binaries: the config recorded in a
+    meta.json of section 1 (their built-in defaults, as `smooth` runs without --config),
+    else configs/prep.toml."""
     try:
-        cfg = tomllib.loads((ROOT / "configs" / "prep.toml").read_text())
+        if USED_CONFIG is not None:
+            cfg, where = USED_CONFIG, "the binaries' built-in defaults, as recorded in meta.json"
+        else:
+            cfg, where = tomllib.loads((ROOT / "configs" / "prep.toml").read_text()), "`configs/prep.toml`"
         return "; ".join(
             f"level {i}: {c['outer_iterations']} rounds of {c['normal_iterations']} normal + "
             f"{c['vertex_iterations']} vertex iterations, sigma_r {c['sigma_r']}, sigma_s x {c['sigma_s_factor']}"
-            for i, c in ((1, cfg["level1"]), (2, cfg["level2"])))
+            for i, c in ((1, cfg["level1"]), (2, cfg["level2"]))) + f" ({where})"
     except (OSError, KeyError, tomllib.TOMLDecodeError) as e:
-        return f"(configs/prep.toml unreadable: {e})"
+        return f"(parameters unknown: {e})"
 
 
 def ours(mesh, out, level, threads=None):
@@ -372,8 +386,7 @@ def section_smoothing_time(work):
                  "pymeshlab's filter is single-threaded. The 1-thread columns run ours with "
                  "`RAYON_NUM_THREADS=1`, the fair single-core comparison (and what each process does under "
                  "`make -j2`, where objects, not faces, are spread over the cores). The two filters do not do the "
-                 f"same amount of work: ours is {smoothing_params()} (`configs/prep.toml`, also the built-in "
-                 "defaults); pymeshlab's is "
+                 f"same amount of work: ours is {smoothing_params()}; pymeshlab's is "
                  f"{smoothing_compare.PYMESHLAB_TWO_STEP['stepsmoothnum']} steps of "
                  f"{smoothing_compare.PYMESHLAB_TWO_STEP['stepnormalnum']} normal + "
                  f"{smoothing_compare.PYMESHLAB_TWO_STEP['stepfitnum']} fitting iterations.")
@@ -427,10 +440,9 @@ def section_quality(work):
 # --- main --------------------------------------------------------------------
 
 def run_section(name, fn, work):
-    """Runs one section; an error becomes a paragraph of the report. Returns
-    (markdown, headline or None, whether the binaries changed during it)."""
+    """Runs one section; an error becomes a paragraph of the report.
+    Returns (markdown, headline or None)."""
     t = time.perf_counter()
-    digest = binaries_digest()
     try:
         out = fn(work)
     except Exception as e:  # noqa: BLE001 - reported, the other sections still run
@@ -438,13 +450,19 @@ def run_section(name, fn, work):
         traceback.print_exc()
         out = (f"## {name}\n\n**Failed:**\n\n```\n{''.join(traceback.format_exception_only(type(e), e)).strip()}\n```", None)
     log(f"{name}: {time.perf_counter() - t:.0f} s")
-    text, headline = out if isinstance(out, tuple) else (out, None)
-    changed = binaries_digest() != digest
-    if changed:
-        log(f"warning: the binaries changed during section {name}")
-        text = text.replace("\n", "\n\n**Warning: target/release/rdsr-prep or rdsr-views was rebuilt while this "
-                            "section ran; it may have measured two different binaries.**\n", 1)
-    return text, headline, changed
+    return out if isinstance(out, tuple) else (out, None)
+
+
+def snapshot_binaries(tmp):
+    """Copies the binaries to tmp/bin and points this script (and the oracle helpers) at the
+    copy, so that a rebuild of target/release during the run changes nothing measured."""
+    global BIN
+    dst = tmp / "bin"
+    dst.mkdir()
+    for b in ("rdsr-prep", "rdsr-views"):
+        shutil.copy2(BIN / b, dst / b)
+    BIN = dst
+    conftest.BIN = dst  # conftest.run(), used by smoothing_compare.compare()
 
 
 def main():
@@ -452,18 +470,19 @@ def main():
     log(f"collection {PSB_ZIP}, binaries {BIN}, results -> {rel(RESULTS)}")
     info = machine()
     digest = binaries_digest()
-    info["binaries"] += f" (sha256 of rdsr-prep + rdsr-views: {digest})"
+    info["binaries"] += f" (sha256 of rdsr-prep + rdsr-views: {digest}), copied at the start and run from the copy"
     load_start = load()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="rdsr-bench-") as tmp:
         tmp = Path(tmp)
         for d in ("collection", "smoothing", "quality"):
             (tmp / d).mkdir()
-        s1, h1, c1 = run_section("1. Full Princeton collection", section_collection, tmp / "collection")
-        s2, h2, c2 = run_section("2. Smoothing time per mesh", section_smoothing_time, tmp / "smoothing")
-        s3, _, c3 = run_section("3. Smoothing quality", section_quality, tmp / "quality")
+        snapshot_binaries(tmp)
+        s1, h1 = run_section("1. Full Princeton collection", section_collection, tmp / "collection")
+        s2, h2 = run_section("2. Smoothing time per mesh", section_smoothing_time, tmp / "smoothing")
+        s3, _ = run_section("3. Smoothing quality", section_quality, tmp / "quality")
+        rebuilt = binaries_digest(ROOT / "target" / "release") != digest
     elapsed = time.perf_counter() - t0
-    rebuilt = c1 or c2 or c3 or binaries_digest() != digest
 
     lines = ["# Prep benchmark", ""]
     lines.append("Written by `make bench` (`tests/bench/prep_bench.py`); do not edit by hand, rerun it. "
@@ -478,9 +497,8 @@ def main():
     lines.append(f"| benchmark wall time | {elapsed / 60:.1f} min |")
     if rebuilt:
         lines.append("")
-        lines.append("**Warning: target/release/rdsr-prep or rdsr-views was rebuilt while the benchmark ran "
-                     f"(the digest above is the one at the start; now {binaries_digest()}): the sections may have "
-                     "measured different binaries. Rerun it.**")
+        lines.append("Note: target/release was rebuilt while the benchmark ran; what was measured throughout is "
+                     "the copy taken at the start (the digest above).")
     lines.append("")
     lines.append("## Headline")
     lines.append("")
