@@ -29,6 +29,9 @@ import traceback
 import zipfile
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import TIME, git_revision, load, tail, timed  # noqa: E402
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 
 import conftest  # noqa: E402
@@ -40,7 +43,6 @@ RUNS = 3  # runs of each full-collection command
 REPEAT = 3  # filter repetitions per mesh (median)
 SUBSET_STEP = 10  # every 10th Princeton id (sorted): 38 meshes
 GOAL_S = 60.0
-TIME = Path("/usr/bin/time")
 RSS_HOW = "`/usr/bin/time -f %M`" if TIME.is_file() else "`os.wait4`, an upper bound: it includes this Python process"
 USED_CONFIG = None  # the config recorded by section 1's outputs (for section 2's text)
 CATEGORIES = ["human", "cup", "glasses", "airplane", "ant", "chair", "octopus", "table",
@@ -60,32 +62,8 @@ def rel(p):
         return os.path.relpath(p, ROOT)
 
 
-def load():
-    return "%.2f %.2f %.2f" % os.getloadavg()
 
 
-def timed(cmd, logfile, env=None):
-    """Runs cmd (stdout and stderr to logfile); returns a dict: wall (s), cpu (user + sys
-    s), rss (max resident set MiB) and rc. CPU time and max RSS are the child's,
-    including the descendants it waited for (make's jobs), from GNU time; without
-    /usr/bin/time they come from os.wait4, whose max RSS also counts this Python
-    process, which the child was forked from (an upper bound)."""
-    cmd = [str(c) for c in cmd]
-    rss_file = Path(str(logfile) + ".time")
-    if TIME.is_file():
-        cmd = [str(TIME), "-o", str(rss_file), "-f", "%M %U %S"] + cmd
-    with open(logfile, "w") as fh:
-        t = time.perf_counter()
-        p = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=ROOT, env=env)
-        _, status, ru = os.wait4(p.pid, 0)
-        wall = time.perf_counter() - t
-    p.returncode = rc = os.waitstatus_to_exitcode(status)  # already reaped: keep Popen from waiting again
-    rss_kib, cpu = ru.ru_maxrss, ru.ru_utime + ru.ru_stime
-    if TIME.is_file():
-        # GNU time writes "Command exited with non-zero status N" before the format when rc != 0.
-        m, u, st = rss_file.read_text().split()[-3:]
-        rss_kib, cpu = int(m), float(u) + float(st)
-    return dict(wall=wall, cpu=cpu, rss=rss_kib / 1024.0, rc=rc)
 
 
 def binaries_digest(where=None):
@@ -95,9 +73,6 @@ def binaries_digest(where=None):
     return h.hexdigest()[:12]
 
 
-def tail(path, n=15):
-    lines = Path(path).read_text(errors="replace").splitlines()
-    return "\n".join(lines[-n:])
 
 
 def check_inputs():
@@ -110,15 +85,6 @@ def check_inputs():
                  "(into data/) and use RDSR_SHARED=.")
 
 
-def git_revision():
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                             text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True,
-                               text=True, check=True).stdout.strip()
-        return rev + ("-dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError) as e:
-        return f"unknown ({e})"
 
 
 def machine():
@@ -134,7 +100,7 @@ def machine():
     version = subprocess.run([str(BIN / "rdsr-prep"), "--version"], capture_output=True, text=True).stdout.strip()
     return {
         "date": datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z"),
-        "git revision": git_revision(),
+        "git revision": git_revision(ROOT),
         "binaries": f"{version}, target/release",
         "cores (nproc)": str(os.cpu_count() if not hasattr(os, "sched_getaffinity") else len(os.sched_getaffinity(0))),
         "CPU": cpu,
@@ -181,7 +147,7 @@ def bench_collection(work):
         ]:
             lf = work / f"{stage}{i}.log"
             log(f"{stage} run {i + 1}/{RUNS} ...")
-            t = timed(cmd, lf)
+            t = timed(cmd, lf, cwd=ROOT)
             if t["rc"] != 0:
                 raise RuntimeError(f"{' '.join(map(str, cmd))} exited {t['rc']}:\n{tail(lf)}")
             log(f"{stage} run {i + 1}/{RUNS}: {t['wall']:.1f} s wall, {t['cpu']:.1f} s CPU, {t['rss']:.0f} MiB "
@@ -211,7 +177,7 @@ def bench_make(work, direct_out):
     lf = work / "make-views.log"
     log("make -j2 views ...")
     try:
-        t = timed(cmd, lf, env=env)
+        t = timed(cmd, lf, env=env, cwd=ROOT)
     except OSError as e:
         res["error"] = f"could not run make: {e}"
         return res

@@ -30,13 +30,15 @@ import time
 import traceback
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchlib import TIME, git_revision, load, tail, timed  # noqa: E402
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 
 from conftest import BIN, PSB_SAMPLE, PSB_ZIP, ROOT  # noqa: E402
 import mitsuba_render as M  # noqa: E402
 
 RESULTS = ROOT / "tests" / "bench" / "results" / "render.md"
-TIME = Path("/usr/bin/time")
 REPEAT_OURS = 3  # `rdsr-render run` per object (median)
 SAMPLES = 108  # 3 levels x 36 views
 RAYCAST = 1  # front view: mask, normal, depth in one ray cast
@@ -51,45 +53,12 @@ def log(msg):
     print(f"[render-bench {time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
-def load():
-    return "%.2f %.2f %.2f" % os.getloadavg()
 
 
-def timed(cmd, logfile, env=None):
-    """Runs cmd (output to logfile); returns dict wall, user, sys (s), rss (MiB), rc.
-    With GNU time the figures are the child's; otherwise from os.wait4 (RSS an
-    upper bound: it includes this Python process the child was forked from)."""
-    cmd = [str(c) for c in cmd]
-    tfile = Path(str(logfile) + ".time")
-    if TIME.is_file():
-        cmd = [str(TIME), "-o", str(tfile), "-f", "%e %U %S %M"] + cmd
-    with open(logfile, "w") as fh:
-        t = time.perf_counter()
-        p = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=ROOT, env=env)
-        _, status, ru = os.wait4(p.pid, 0)
-        wall = time.perf_counter() - t
-    p.returncode = rc = os.waitstatus_to_exitcode(status)
-    r = {"wall": wall, "user": ru.ru_utime, "sys": ru.ru_stime, "rss": ru.ru_maxrss / 1024, "rc": rc}
-    if TIME.is_file():
-        # GNU time writes "Command exited with non-zero status N" first when rc != 0.
-        e, u, s, m = tfile.read_text().split()[-4:]
-        r.update(user=float(u), sys=float(s), rss=int(m) / 1024)
-    return r
 
 
-def tail(path, n=15):
-    return "\n".join(Path(path).read_text(errors="replace").splitlines()[-n:])
 
 
-def git_revision():
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                             text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=ROOT, capture_output=True,
-                               text=True, check=True).stdout.strip()
-        return rev + (f"-dirty ({len(dirty.splitlines())} paths changed)" if dirty else "")
-    except (OSError, subprocess.CalledProcessError) as e:
-        return f"unknown ({e})"
 
 
 def machine(bins):
@@ -113,7 +82,7 @@ def machine(bins):
         mver = f"not importable ({e})"
     return {
         "date": datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z"),
-        "git revision": git_revision(),
+        "git revision": git_revision(ROOT),
         "rdsr-render": f"{version} (binary sha256 {sha}...)",
         "cores (nproc)": str(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()),
         "CPU": cpu,
@@ -141,7 +110,7 @@ def prepare(bins, collection, out, logdir, name):
     t = {}
     for stage, args in [("prep", ["run", "--collection", collection, "--out", out, "--quiet"]),
                         ("views", ["run", "--out", out, "--quiet"])]:
-        r = timed([bins / f"rdsr-{stage}", *args], logdir / f"{name}-{stage}.log")
+        r = timed([bins / f"rdsr-{stage}", *args], logdir / f"{name}-{stage}.log", cwd=ROOT)
         if r["rc"] != 0:
             raise RuntimeError(f"rdsr-{stage} exited {r['rc']}:\n{tail(logdir / f'{name}-{stage}.log')}")
         t[stage] = r
@@ -199,7 +168,7 @@ def bench_per_image(bins, work, logdir):
         runs = []
         for r in range(REPEAT_OURS):
             res = timed([bins / "rdsr-render", "run", "--out", out, "--object", obj, "--force", "--quiet",
-                         "--no-summary"], logdir / f"a-render-{obj}.log")
+                         "--no-summary"], logdir / f"a-render-{obj}.log", cwd=ROOT)
             if res["rc"] != 0:
                 raise RuntimeError(f"rdsr-render on {obj} exited {res['rc']}:\n{tail(logdir / f'a-render-{obj}.log')}")
             runs.append(res)
@@ -279,7 +248,7 @@ def bench_full(bins, work, logdir, cap):
     capped = False
     if cap > 0:
         cmd = ["timeout", "--signal=INT", str(int(cap))] + cmd
-    r = timed(cmd, logfile)
+    r = timed(cmd, logfile, cwd=ROOT)
     if cap > 0 and r["rc"] == 124:
         capped = True
     elif r["rc"] != 0:

@@ -3,7 +3,6 @@ runner for the rdsr binaries (built by `make test` in target/release)."""
 
 import json
 import os
-import struct
 import subprocess
 from pathlib import Path
 

@@ -2,13 +2,11 @@
 thread counts, bad meshes reported while the rest completes (through
 make, as the README says), resuming, and cluster sharding."""
 
-import json
-import os
 import shutil
 import subprocess
 from pathlib import Path
 
-from conftest import BIN, ROOT, load_json, run
+from conftest import ROOT, load_json, run
 
 EXAMPLE = ROOT / "data" / "example"
 

@@ -1,0 +1,57 @@
+"""What the benchmark scripts share: running a timed command and reading
+the machine's load."""
+
+import os
+import subprocess
+import time
+from pathlib import Path
+
+TIME = Path("/usr/bin/time")
+
+
+def load():
+    """The 1, 5 and 15 minute load averages, as text."""
+    return "%.2f %.2f %.2f" % os.getloadavg()
+
+
+def timed(cmd, logfile, cwd, env=None):
+    """Runs cmd (stdout and stderr to logfile); returns a dict: wall, user,
+    sys and cpu (= user + sys) in seconds, rss (max resident set, MiB) and rc.
+    CPU time and max RSS are the child's, including the descendants it waited
+    for (make's jobs), from GNU time; without /usr/bin/time they come from
+    os.wait4, whose max RSS also counts this Python process, which the child
+    was forked from (an upper bound)."""
+    cmd = [str(c) for c in cmd]
+    tfile = Path(str(logfile) + ".time")
+    if TIME.is_file():
+        cmd = [str(TIME), "-o", str(tfile), "-f", "%M %U %S"] + cmd
+    with open(logfile, "w") as fh:
+        t = time.perf_counter()
+        p = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=cwd, env=env)
+        _, status, ru = os.wait4(p.pid, 0)
+        wall = time.perf_counter() - t
+    p.returncode = rc = os.waitstatus_to_exitcode(status)  # already reaped: keep Popen from waiting again
+    r = {"wall": wall, "user": ru.ru_utime, "sys": ru.ru_stime, "rss": ru.ru_maxrss / 1024.0, "rc": rc}
+    if TIME.is_file():
+        # GNU time writes "Command exited with non-zero status N" before the format when rc != 0.
+        m, u, s = tfile.read_text().split()[-3:]
+        r.update(user=float(u), sys=float(s), rss=int(m) / 1024.0)
+    r["cpu"] = r["user"] + r["sys"]
+    return r
+
+
+def tail(path, n=15):
+    """The last n lines of a log file."""
+    return "\n".join(Path(path).read_text(errors="replace").splitlines()[-n:])
+
+
+def git_revision(root):
+    """Short HEAD revision, with `-dirty (N paths changed)` when the tree has changes."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True,
+                               text=True, check=True).stdout.strip()
+        return rev + (f"-dirty ({len(dirty.splitlines())} paths changed)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError) as e:
+        return f"unknown ({e})"
