@@ -57,14 +57,27 @@ impl Report {
     pub fn problems(&self) -> Vec<String> {
         let t = &self.topology;
         let mut p = Vec::new();
-        let mut need = |ok: bool, what: String| if !ok { p.push(what) };
-        need(t.closed && t.edge_manifold, format!("{} boundary and {} non-manifold edges", t.boundary_edges, t.non_manifold_edges));
+        let mut need = |ok: bool, what: String| {
+            if !ok {
+                p.push(what)
+            }
+        };
+        need(
+            t.closed && t.edge_manifold,
+            format!("{} boundary and {} non-manifold edges", t.boundary_edges, t.non_manifold_edges),
+        );
         need(t.components == 1, format!("{} components", t.components));
         need(t.genus == Some(0), format!("genus {:?}", t.genus));
-        need(t.inconsistently_oriented_edges == 0, format!("{} inconsistently oriented edges", t.inconsistently_oriented_edges));
+        need(
+            t.inconsistently_oriented_edges == 0,
+            format!("{} inconsistently oriented edges", t.inconsistently_oriented_edges),
+        );
         need(self.volume > 0.0, format!("signed volume {}", self.volume));
         need(self.min_angle_deg >= MIN_ANGLE_DEG, format!("smallest face angle {:.3} deg", self.min_angle_deg));
-        need(self.min_smooth_dot > 0.0, format!("a face normal is {:.3} against the surface normal", self.min_smooth_dot));
+        need(
+            self.min_smooth_dot > 0.0,
+            format!("a face normal is {:.3} against the surface normal", self.min_smooth_dot),
+        );
         if let Some(d) = self.min_radial_dot {
             need(d > 0.0, format!("a face normal is {d:.3} against the radial direction"));
         }
@@ -74,8 +87,14 @@ impl Report {
         if let Some(simple) = self.meridians_simple {
             need(simple, "a meridian curve touches itself or the axis".into());
         }
-        need(self.concave_fraction >= MIN_CONCAVE_FRACTION, format!("only {:.3} of vertices concave", self.concave_fraction));
-        need(self.eigen_ratios.iter().all(|&r| r >= MIN_EIGEN_RATIO), format!("principal moment ratios {:?}", self.eigen_ratios));
+        need(
+            self.concave_fraction >= MIN_CONCAVE_FRACTION,
+            format!("only {:.3} of vertices concave", self.concave_fraction),
+        );
+        need(
+            self.eigen_ratios.iter().all(|&r| r >= MIN_EIGEN_RATIO),
+            format!("principal moment ratios {:?}", self.eigen_ratios),
+        );
         need(self.off_axis >= MIN_OFF_AXIS, format!("principal axes nearly axis-aligned ({:.3})", self.off_axis));
         p
     }
@@ -223,7 +242,13 @@ mod tests {
         // Barycentric areas make valence-5 vertices read ~15% high; the sign is what matters.
         assert!(lo > 0.95 && hi < 1.2, "{lo} {hi}");
         assert_eq!(concave_fraction(&m, 1.0), 0.0);
-        let turns: f64 = (0..m.faces.len()).map(|f| { let [a, b, c] = m.corners(f); solid_angle(a, b, c) }).sum::<f64>() / (4.0 * PI);
+        let turns: f64 = (0..m.faces.len())
+            .map(|f| {
+                let [a, b, c] = m.corners(f);
+                solid_angle(a, b, c)
+            })
+            .sum::<f64>()
+            / (4.0 * PI);
         assert!((turns - 1.0).abs() < 1e-9);
     }
 }

@@ -50,8 +50,14 @@ mod tests {
 
     #[test]
     fn stream_is_deterministic_and_in_range() {
-        let a: Vec<f64> = { let mut s = Stream::new(7); (0..100).map(|_| s.unit()).collect() };
-        let b: Vec<f64> = { let mut s = Stream::new(7); (0..100).map(|_| s.unit()).collect() };
+        let a: Vec<f64> = {
+            let mut s = Stream::new(7);
+            (0..100).map(|_| s.unit()).collect()
+        };
+        let b: Vec<f64> = {
+            let mut s = Stream::new(7);
+            (0..100).map(|_| s.unit()).collect()
+        };
         assert_eq!(a, b);
         assert!(a.iter().all(|&x| (0.0..1.0).contains(&x)));
     }

@@ -118,7 +118,13 @@ mod tests {
 
     #[test]
     fn detects_self_intersection() {
-        let bow = [DVec2::new(0.0, 0.0), DVec2::new(1.0, 1.0), DVec2::new(1.0, 0.0), DVec2::new(0.5, 1.0), DVec2::new(0.0, 2.0)];
+        let bow = [
+            DVec2::new(0.0, 0.0),
+            DVec2::new(1.0, 1.0),
+            DVec2::new(1.0, 0.0),
+            DVec2::new(0.5, 1.0),
+            DVec2::new(0.0, 2.0),
+        ];
         assert!(!simple_polyline(&bow));
         let ok = [DVec2::new(0.0, 0.0), DVec2::new(1.0, 1.0), DVec2::new(1.0, 2.0), DVec2::new(0.0, 3.0)];
         assert!(simple_polyline(&ok));

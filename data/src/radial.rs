@@ -30,7 +30,11 @@ impl Part {
                 let (mut lo, mut hi) = (0.0, tip.length() + r0.max(r1) + 1e-9);
                 for _ in 0..52 {
                     let mid = 0.5 * (lo + hi);
-                    if round_cone(mid * d, tip, r0, r1) < 0.0 { lo = mid } else { hi = mid }
+                    if round_cone(mid * d, tip, r0, r1) < 0.0 {
+                        lo = mid
+                    } else {
+                        hi = mid
+                    }
                 }
                 0.5 * (lo + hi)
             }
@@ -130,7 +134,8 @@ impl Radial {
         } else {
             m + self.blend * exits.iter().map(|e| ((e - m) / self.blend).exp()).sum::<f64>().ln()
         };
-        let log_scale: f64 = self.bumps.iter().map(|b| b.height * (-(1.0 - d.dot(b.dir)) / (b.width * b.width)).exp()).sum();
+        let log_scale: f64 =
+            self.bumps.iter().map(|b| b.height * (-(1.0 - d.dot(b.dir)) / (b.width * b.width)).exp()).sum();
         union * log_scale.exp()
     }
 

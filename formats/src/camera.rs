@@ -46,12 +46,7 @@ pub struct Frame {
 impl Camera {
     /// Checks that the camera defines a valid frame and image.
     pub fn validate(&self) -> Result<(), CameraError> {
-        let all = self
-            .position
-            .iter()
-            .chain(&self.target)
-            .chain(&self.up)
-            .chain([&self.fov_y_deg]);
+        let all = self.position.iter().chain(&self.target).chain(&self.up).chain([&self.fov_y_deg]);
         if all.into_iter().any(|v| !v.is_finite()) {
             return Err(CameraError::NonFinite);
         }
@@ -78,12 +73,7 @@ impl Camera {
         let forward = (DVec3::from(self.target) - eye).normalize();
         let right = forward.cross(DVec3::from(self.up)).normalize();
         let up = right.cross(forward);
-        Frame {
-            eye,
-            right,
-            up,
-            forward,
-        }
+        Frame { eye, right, up, forward }
     }
 
     /// World-to-camera (view) matrix, right-handed, camera looks down -z.
@@ -150,12 +140,7 @@ impl PixelRays {
 /// Row-major rows of a matrix (for JSON: `m[row][col]`, column vectors).
 pub fn mat4_rows(m: &DMat4) -> [[f64; 4]; 4] {
     let t = m.transpose();
-    [
-        t.x_axis.to_array(),
-        t.y_axis.to_array(),
-        t.z_axis.to_array(),
-        t.w_axis.to_array(),
-    ]
+    [t.x_axis.to_array(), t.y_axis.to_array(), t.z_axis.to_array(), t.w_axis.to_array()]
 }
 
 /// A camera with its derived matrices, as recorded in views and sample metadata.
@@ -223,7 +208,14 @@ mod tests {
 
     #[test]
     fn pixel_rays_match_ray_world() {
-        let c = Camera { position: [1.0, 2.0, 2.0], target: [0.1, 0.0, 0.0], up: [0.0, 0.0, 1.0], fov_y_deg: 40.0, width: 64, height: 32 };
+        let c = Camera {
+            position: [1.0, 2.0, 2.0],
+            target: [0.1, 0.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+            fov_y_deg: 40.0,
+            width: 64,
+            height: 32,
+        };
         let r = PixelRays::new(&c);
         for (i, j) in [(0, 0), (31, 63), (10, 20)] {
             assert!((r.world(i, j) - c.ray_world(i as f64, j as f64)).length() < 1e-14);

@@ -30,9 +30,7 @@ fn flip_caps(positions: &[glam::DVec3], faces: &mut [[u32; 3]], eps: f64) -> usi
     let mut dir: HashMap<(u32, u32), usize> = HashMap::with_capacity(faces.len() * 3);
     for (i, f) in faces.iter().enumerate() {
         for k in 0..3 {
-            dir.entry((f[k], f[(k + 1) % 3]))
-                .and_modify(|e| *e = usize::MAX)
-                .or_insert(i);
+            dir.entry((f[k], f[(k + 1) % 3])).and_modify(|e| *e = usize::MAX).or_insert(i);
         }
     }
     let mut flipped = 0;
@@ -45,9 +43,7 @@ fn flip_caps(positions: &[glam::DVec3], faces: &mut [[u32; 3]], eps: f64) -> usi
             if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] || area(positions, f) > eps {
                 continue;
             }
-            let len = |k: usize| {
-                (positions[f[k] as usize] - positions[f[(k + 1) % 3] as usize]).length_squared()
-            };
+            let len = |k: usize| (positions[f[k] as usize] - positions[f[(k + 1) % 3] as usize]).length_squared();
             let k = (0..3).fold(0, |b, k| if len(k) > len(b) { k } else { b });
             let (p, q, r) = (f[k], f[(k + 1) % 3], f[(k + 2) % 3]);
             let Some(&g) = dir.get(&(q, p)) else { continue };
@@ -73,9 +69,7 @@ fn flip_caps(positions: &[glam::DVec3], faces: &mut [[u32; 3]], eps: f64) -> usi
             faces[g] = n2;
             for (j, face) in [(i, n1), (g, n2)] {
                 for k in 0..3 {
-                    dir.entry((face[k], face[(k + 1) % 3]))
-                        .and_modify(|e| *e = usize::MAX)
-                        .or_insert(j);
+                    dir.entry((face[k], face[(k + 1) % 3])).and_modify(|e| *e = usize::MAX).or_insert(j);
                 }
             }
             flipped += 1;
@@ -103,7 +97,10 @@ pub fn clean(mesh: &Mesh, name: &str) -> Result<(Mesh, CleanReport), MeshError> 
         return Err(MeshError::new(
             name,
             None,
-            K::NonFinite(format!("coordinates up to {:e}: face areas overflow double precision", lo.abs().max(hi.abs()).max_element())),
+            K::NonFinite(format!(
+                "coordinates up to {:e}: face areas overflow double precision",
+                lo.abs().max(hi.abs()).max_element()
+            )),
         ));
     }
     let mut all = mesh.faces.clone();
@@ -118,10 +115,7 @@ pub fn clean(mesh: &Mesh, name: &str) -> Result<(Mesh, CleanReport), MeshError> 
         return Err(MeshError::new(
             name,
             None,
-            K::Empty(format!(
-                "all {} faces are degenerate (zero area)",
-                mesh.faces.len()
-            )),
+            K::Empty(format!("all {} faces are degenerate (zero area)", mesh.faces.len())),
         ));
     }
     let mut remap = vec![u32::MAX; mesh.positions.len()];
@@ -140,9 +134,7 @@ pub fn clean(mesh: &Mesh, name: &str) -> Result<(Mesh, CleanReport), MeshError> 
         out_faces.push(g);
     }
     // Keep the original vertex order: renumber by original index.
-    let mut order: Vec<usize> = (0..mesh.positions.len())
-        .filter(|&v| remap[v] != u32::MAX)
-        .collect();
+    let mut order: Vec<usize> = (0..mesh.positions.len()).filter(|&v| remap[v] != u32::MAX).collect();
     order.sort_unstable();
     let mut final_index = vec![0u32; positions.len()];
     let mut final_positions = Vec::with_capacity(positions.len());
@@ -160,13 +152,7 @@ pub fn clean(mesh: &Mesh, name: &str) -> Result<(Mesh, CleanReport), MeshError> 
         degenerate_faces_removed: degenerate,
         unreferenced_vertices_removed: mesh.positions.len() - final_positions.len(),
     };
-    Ok((
-        Mesh {
-            positions: final_positions,
-            faces: out_faces,
-        },
-        report,
-    ))
+    Ok((Mesh { positions: final_positions, faces: out_faces }, report))
 }
 
 #[cfg(test)]
@@ -177,23 +163,13 @@ mod tests {
     #[test]
     fn removes_degenerate_and_unreferenced() {
         let m = Mesh::new(
-            vec![
-                DVec3::ZERO,
-                DVec3::X,
-                DVec3::Y,
-                DVec3::new(2.0, 0.0, 0.0),
-                DVec3::Z,
-            ],
+            vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(2.0, 0.0, 0.0), DVec3::Z],
             vec![[0, 1, 2], [0, 1, 3], [0, 0, 2]],
         );
         let (c, r) = clean(&m, "m").unwrap();
         assert_eq!(
             r,
-            CleanReport {
-                degenerate_faces_flipped: 0,
-                degenerate_faces_removed: 2,
-                unreferenced_vertices_removed: 2
-            }
+            CleanReport { degenerate_faces_flipped: 0, degenerate_faces_removed: 2, unreferenced_vertices_removed: 2 }
         );
         assert_eq!(c.positions, vec![DVec3::ZERO, DVec3::X, DVec3::Y]);
         assert_eq!(c.faces, vec![[0, 1, 2]]);
@@ -203,34 +179,15 @@ mod tests {
     fn caps_are_flipped_and_the_mesh_stays_closed() {
         // A tetrahedron whose face (0, 2, 1) is split at vertex 4 on edge
         // 0-1, with the cap (0, 4, 1) closing the T-junction against (0, 1, 3).
-        let p = vec![
-            DVec3::ZERO,
-            DVec3::X,
-            DVec3::Y,
-            DVec3::Z,
-            DVec3::new(0.5, 0.0, 0.0),
-        ];
-        let faces = vec![
-            [0, 1, 3],
-            [0, 3, 2],
-            [1, 2, 3],
-            [0, 2, 4],
-            [4, 2, 1],
-            [0, 4, 1],
-        ];
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z, DVec3::new(0.5, 0.0, 0.0)];
+        let faces = vec![[0, 1, 3], [0, 3, 2], [1, 2, 3], [0, 2, 4], [4, 2, 1], [0, 4, 1]];
         let m = Mesh::new(p, faces);
         let t0 = crate::topology::topology(&m);
         assert!(t0.closed);
         let (c, r) = clean(&m, "cap").unwrap();
-        assert_eq!(
-            (r.degenerate_faces_flipped, r.degenerate_faces_removed),
-            (1, 0)
-        );
+        assert_eq!((r.degenerate_faces_flipped, r.degenerate_faces_removed), (1, 0));
         let t = crate::topology::topology(&c);
-        assert!(
-            t.closed && t.edge_manifold && t.inconsistently_oriented_edges == 0,
-            "{t:?}"
-        );
+        assert!(t.closed && t.edge_manifold && t.inconsistently_oriented_edges == 0, "{t:?}");
         assert_eq!(t.genus, Some(0));
         assert!((c.area() - m.area()).abs() < 1e-12);
         assert!(c.faces.iter().all(|&f| area(&c.positions, f) > 0.0));
@@ -240,10 +197,7 @@ mod tests {
     fn empty_errors() {
         let e = clean(&Mesh::default(), "e.off").unwrap_err();
         assert!(matches!(e.kind, K::Empty(_)));
-        let m = Mesh::new(
-            vec![DVec3::ZERO, DVec3::X, DVec3::new(2.0, 0.0, 0.0)],
-            vec![[0, 1, 2]],
-        );
+        let m = Mesh::new(vec![DVec3::ZERO, DVec3::X, DVec3::new(2.0, 0.0, 0.0)], vec![[0, 1, 2]]);
         let e = clean(&m, "e.off").unwrap_err();
         assert!(matches!(e.kind, K::Empty(ref s) if s.contains("degenerate")));
     }

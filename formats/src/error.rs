@@ -43,11 +43,7 @@ pub struct MeshError {
 
 impl MeshError {
     pub fn new(file: &str, line: Option<usize>, kind: MeshErrorKind) -> Self {
-        Self {
-            file: file.to_string(),
-            line,
-            kind,
-        }
+        Self { file: file.to_string(), line, kind }
     }
 }
 
@@ -59,13 +55,9 @@ impl fmt::Display for MeshErrorKind {
             Truncated(m) => write!(f, "truncated file: {m}"),
             BadHeader(m) => write!(f, "bad header: {m}"),
             CountMismatch(m) => write!(f, "count mismatch: {m}"),
-            IndexOutOfRange {
-                index,
-                vertex_count,
-            } => write!(
-                f,
-                "vertex index {index} out of range (the mesh has {vertex_count} vertices)"
-            ),
+            IndexOutOfRange { index, vertex_count } => {
+                write!(f, "vertex index {index} out of range (the mesh has {vertex_count} vertices)")
+            }
             NonFinite(m) => write!(f, "non-finite coordinate: {m}"),
             FaceTooSmall(n) => write!(f, "face with {n} vertices (at least 3 needed)"),
             BadNumber(m) => write!(f, "not a number: {m}"),

@@ -40,19 +40,14 @@ pub fn parse_mesh(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
         Some(MeshFormat::Off) => crate::off::parse_off(bytes, name),
         Some(MeshFormat::Obj) => crate::obj::parse_obj(bytes, name),
         Some(MeshFormat::Ply) => crate::ply::parse_ply(bytes, name),
-        None => Err(MeshError::new(
-            name,
-            None,
-            K::UnknownFormat("expected a .off, .obj or .ply file".into()),
-        )),
+        None => Err(MeshError::new(name, None, K::UnknownFormat("expected a .off, .obj or .ply file".into()))),
     }
 }
 
 /// Reads and parses a mesh file.
 pub fn read_mesh(path: &Path) -> Result<Mesh, MeshError> {
     let name = path.display().to_string();
-    let bytes =
-        std::fs::read(path).map_err(|e| MeshError::new(&name, None, K::Io(e.to_string())))?;
+    let bytes = std::fs::read(path).map_err(|e| MeshError::new(&name, None, K::Io(e.to_string())))?;
     parse_mesh(&bytes, &name)
 }
 
@@ -63,8 +58,6 @@ pub fn write_mesh(path: &Path, mesh: &Mesh) -> std::io::Result<()> {
         Some(MeshFormat::Ply) => crate::ply::write_ply(mesh, Some(&mesh.vertex_normals()), &[], f),
         Some(MeshFormat::Obj) => crate::obj::write_obj(mesh, f),
         Some(MeshFormat::Off) => crate::off::write_off(mesh, f),
-        None => Err(std::io::Error::other(format!(
-            "{name}: unknown mesh extension"
-        ))),
+        None => Err(std::io::Error::other(format!("{name}: unknown mesh extension"))),
     })
 }

@@ -19,11 +19,7 @@ impl Mesh {
     #[inline]
     pub fn corners(&self, f: usize) -> [DVec3; 3] {
         let [a, b, c] = self.faces[f];
-        [
-            self.positions[a as usize],
-            self.positions[b as usize],
-            self.positions[c as usize],
-        ]
+        [self.positions[a as usize], self.positions[b as usize], self.positions[c as usize]]
     }
 
     /// Cross product of the two edges from corner 0: twice the area times the normal.
@@ -35,17 +31,13 @@ impl Mesh {
 
     /// Area of every face.
     pub fn face_areas(&self) -> Vec<f64> {
-        (0..self.faces.len())
-            .map(|f| 0.5 * self.face_cross(f).length())
-            .collect()
+        (0..self.faces.len()).map(|f| 0.5 * self.face_cross(f).length()).collect()
     }
 
     /// Unit normal of every face (counter-clockwise winding is front);
     /// zero for a degenerate face.
     pub fn face_normals(&self) -> Vec<DVec3> {
-        (0..self.faces.len())
-            .map(|f| self.face_cross(f).normalize_or_zero())
-            .collect()
+        (0..self.faces.len()).map(|f| self.face_cross(f).normalize_or_zero()).collect()
     }
 
     /// Centroid (mean of corners) of every face.
@@ -121,10 +113,9 @@ impl Mesh {
         if self.positions.is_empty() {
             return (DVec3::ZERO, DVec3::ZERO);
         }
-        self.positions.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        )
+        self.positions.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
+            (lo.min(*p), hi.max(*p))
+        })
     }
 
     /// Applies `p -> (p - center) * scale` to every vertex.
@@ -137,15 +128,8 @@ impl Mesh {
     /// The mesh with every coordinate rounded to `f32`, as it is after a
     /// round trip through a single-precision PLY file.
     pub fn rounded_to_f32(&self) -> Mesh {
-        let positions = self
-            .positions
-            .iter()
-            .map(|p| p.as_vec3().as_dvec3())
-            .collect();
-        Mesh {
-            positions,
-            faces: self.faces.clone(),
-        }
+        let positions = self.positions.iter().map(|p| p.as_vec3().as_dvec3()).collect();
+        Mesh { positions, faces: self.faces.clone() }
     }
 }
 
@@ -154,10 +138,7 @@ mod tests {
     use super::*;
 
     fn tetra() -> Mesh {
-        Mesh::new(
-            vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z],
-            vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
-        )
+        Mesh::new(vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z], vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
     }
 
     #[test]

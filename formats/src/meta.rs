@@ -19,10 +19,7 @@ pub struct Generator {
 
 impl Generator {
     pub fn new(name: &str) -> Self {
-        Self {
-            name: name.to_string(),
-            version: env!("CARGO_PKG_VERSION").to_string(),
-        }
+        Self { name: name.to_string(), version: env!("CARGO_PKG_VERSION").to_string() }
     }
 }
 

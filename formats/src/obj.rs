@@ -35,7 +35,14 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
                         err(l, K::CountMismatch(format!("vertex {} has {k} coordinates, expected 3", positions.len())))
                     })?;
                     *c = t.parse::<f32>().map_err(|_| {
-                        err(l, K::BadNumber(format!("vertex {} coordinate '{}'", positions.len(), crate::off::truncate(t))))
+                        err(
+                            l,
+                            K::BadNumber(format!(
+                                "vertex {} coordinate '{}'",
+                                positions.len(),
+                                crate::off::truncate(t)
+                            )),
+                        )
                     })?;
                     if !c.is_finite() {
                         return Err(err(l, K::NonFinite(format!("vertex {} coordinate '{t}'", positions.len()))));
@@ -49,8 +56,14 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
                 for t in it {
                     n += 1;
                     let v = t.split('/').next().unwrap_or("");
-                    let idx: i64 = v.parse().map_err(|_| err(l, K::BadNumber(format!("face index '{}'", crate::off::truncate(t)))))?;
-                    let ok = if idx > 0 { idx as usize <= total_v } else { idx < 0 && idx.unsigned_abs() as usize <= positions.len() };
+                    let idx: i64 = v
+                        .parse()
+                        .map_err(|_| err(l, K::BadNumber(format!("face index '{}'", crate::off::truncate(t)))))?;
+                    let ok = if idx > 0 {
+                        idx as usize <= total_v
+                    } else {
+                        idx < 0 && idx.unsigned_abs() as usize <= positions.len()
+                    };
                     if !ok {
                         return Err(err(l, K::IndexOutOfRange { index: idx, vertex_count: total_v }));
                     }
@@ -77,7 +90,10 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
             .chunks_exact(3)
             .map(|p| {
                 let key = [p[0].to_bits(), p[1].to_bits(), p[2].to_bits()];
-                first_index.get(&key).copied().ok_or_else(|| err(None, K::Format("OBJ: tobj returned an unknown position".into())))
+                first_index
+                    .get(&key)
+                    .copied()
+                    .ok_or_else(|| err(None, K::Format("OBJ: tobj returned an unknown position".into())))
             })
             .collect::<Result<_, _>>()?;
         for t in m.indices.chunks(3) {
@@ -86,9 +102,9 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
             }
             let mut f = [0u32; 3];
             for k in 0..3 {
-                f[k] = *local.get(t[k] as usize).ok_or_else(|| {
-                    err(None, K::IndexOutOfRange { index: t[k] as i64, vertex_count: local.len() })
-                })?;
+                f[k] = *local
+                    .get(t[k] as usize)
+                    .ok_or_else(|| err(None, K::IndexOutOfRange { index: t[k] as i64, vertex_count: local.len() }))?;
             }
             faces.push(f);
         }
@@ -114,7 +130,8 @@ mod tests {
 
     #[test]
     fn reads_with_vt_vn_without_duplication() {
-        let s = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvn 0 0 1\nf 1/1/1 2/2/1 3/1/1\nf 1/2/1 3/1/1 4/2/1\n";
+        let s =
+            "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvn 0 0 1\nf 1/1/1 2/2/1 3/1/1\nf 1/2/1 3/1/1 4/2/1\n";
         let m = parse_obj(s.as_bytes(), "a.obj").unwrap();
         assert_eq!(m.positions.len(), 4);
         assert_eq!(m.faces.len(), 2);
@@ -133,10 +150,7 @@ mod tests {
         let e = parse_obj(b"v 0 0 0\nv 1 0 0\nf 1 2\n", "b.obj").unwrap_err();
         assert_eq!((e.line, e.kind), (Some(3), K::FaceTooSmall(2)));
         let e = parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "b.obj").unwrap_err();
-        assert!(
-            matches!(e.kind, K::Format(_) | K::IndexOutOfRange { .. }),
-            "{e}"
-        );
+        assert!(matches!(e.kind, K::Format(_) | K::IndexOutOfRange { .. }), "{e}");
         let e = parse_obj(b"v 0 nan 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "b.obj").unwrap_err();
         assert!(matches!(e.kind, K::NonFinite(_)), "{e}");
     }

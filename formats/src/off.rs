@@ -37,31 +37,18 @@ impl<'a> Iterator for Lines<'a> {
 /// `name` is the file name used in error messages.
 pub fn parse_off_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshError> {
     let err = |line: Option<usize>, kind| MeshError::new(name, line, kind);
-    let text = std::str::from_utf8(bytes)
-        .map_err(|e| err(None, K::BadHeader(format!("file is not text ({e})"))))?;
-    let mut lines = Lines {
-        inner: text.lines().enumerate(),
-    };
+    let text = std::str::from_utf8(bytes).map_err(|e| err(None, K::BadHeader(format!("file is not text ({e})"))))?;
+    let mut lines = Lines { inner: text.lines().enumerate() };
 
     // Header keyword, possibly glued to the counts ("OFF4 2 0").
-    let (hline, first) = lines
-        .next()
-        .ok_or_else(|| err(None, K::Truncated("no OFF header".into())))?;
-    let keyword_len = first
-        .find(|c: char| !c.is_ascii_alphabetic())
-        .unwrap_or(first.len());
+    let (hline, first) = lines.next().ok_or_else(|| err(None, K::Truncated("no OFF header".into())))?;
+    let keyword_len = first.find(|c: char| !c.is_ascii_alphabetic()).unwrap_or(first.len());
     let keyword = &first[..keyword_len];
     if !matches!(keyword, "OFF" | "COFF" | "NOFF" | "CNOFF") {
-        return Err(err(
-            Some(hline),
-            K::BadHeader(format!("expected 'OFF', found '{}'", truncate(first))),
-        ));
+        return Err(err(Some(hline), K::BadHeader(format!("expected 'OFF', found '{}'", truncate(first)))));
     }
     let vertex_has_normal = keyword.contains('N');
-    let mut count_tokens: Vec<(usize, &str)> = first[keyword_len..]
-        .split_whitespace()
-        .map(|t| (hline, t))
-        .collect();
+    let mut count_tokens: Vec<(usize, &str)> = first[keyword_len..].split_whitespace().map(|t| (hline, t)).collect();
     while count_tokens.len() < 3 {
         match lines.next() {
             Some((l, line)) => count_tokens.extend(line.split_whitespace().map(|t| (l, t))),
@@ -74,27 +61,15 @@ pub fn parse_off_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
         }
         if count_tokens.len() > 3 {
             let l = count_tokens[3].0;
-            return Err(err(
-                Some(l),
-                K::BadHeader("more than three counts in the header".into()),
-            ));
+            return Err(err(Some(l), K::BadHeader("more than three counts in the header".into())));
         }
     }
     if count_tokens.len() > 3 {
-        return Err(err(
-            Some(hline),
-            K::BadHeader("more than three counts in the header".into()),
-        ));
+        return Err(err(Some(hline), K::BadHeader("more than three counts in the header".into())));
     }
     let count = |(l, t): (usize, &str), what: &str| -> Result<usize, MeshError> {
         t.parse::<usize>().map_err(|_| {
-            err(
-                Some(l),
-                K::BadHeader(format!(
-                    "{what} count '{}' is not a non-negative integer",
-                    truncate(t)
-                )),
-            )
+            err(Some(l), K::BadHeader(format!("{what} count '{}' is not a non-negative integer", truncate(t))))
         })
     };
     let nv = count(count_tokens[0], "vertex")?;
@@ -107,86 +82,50 @@ pub fn parse_off_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
     let mut positions = Vec::with_capacity(nv.min(bytes.len() / 6 + 1));
     let mut last_line = counts_line;
     for i in 0..nv {
-        let (l, line) = lines.next().ok_or_else(|| {
-            err(
-                Some(last_line),
-                K::Truncated(format!("expected {nv} vertices, found {i}")),
-            )
-        })?;
+        let (l, line) = lines
+            .next()
+            .ok_or_else(|| err(Some(last_line), K::Truncated(format!("expected {nv} vertices, found {i}"))))?;
         last_line = l;
         let mut it = line.split_whitespace();
         let mut p = [0.0f64; 3];
         for (k, c) in p.iter_mut().enumerate() {
-            let t = it.next().ok_or_else(|| {
-                err(
-                    Some(l),
-                    K::CountMismatch(format!("vertex {i} has {k} coordinates, expected 3")),
-                )
-            })?;
-            *c = parse_f64(t).ok_or_else(|| {
-                err(
-                    Some(l),
-                    K::BadNumber(format!("vertex {i} coordinate '{}'", truncate(t))),
-                )
-            })?;
+            let t = it
+                .next()
+                .ok_or_else(|| err(Some(l), K::CountMismatch(format!("vertex {i} has {k} coordinates, expected 3"))))?;
+            *c = parse_f64(t)
+                .ok_or_else(|| err(Some(l), K::BadNumber(format!("vertex {i} coordinate '{}'", truncate(t)))))?;
             if !c.is_finite() {
-                return Err(err(
-                    Some(l),
-                    K::NonFinite(format!("vertex {i} coordinate '{t}'")),
-                ));
+                return Err(err(Some(l), K::NonFinite(format!("vertex {i} coordinate '{t}'"))));
             }
         }
         if vertex_has_normal && it.clone().count() < 3 {
-            return Err(err(
-                Some(l),
-                K::CountMismatch(format!("vertex {i} lacks the normal NOFF declares")),
-            ));
+            return Err(err(Some(l), K::CountMismatch(format!("vertex {i} lacks the normal NOFF declares"))));
         }
         positions.push(DVec3::from_array(p));
     }
 
     let mut polygons = Vec::with_capacity(nf.min(bytes.len() / 8 + 1));
     for i in 0..nf {
-        let (l, line) = lines.next().ok_or_else(|| {
-            err(
-                Some(last_line),
-                K::Truncated(format!("expected {nf} faces, found {i}")),
-            )
-        })?;
+        let (l, line) = lines
+            .next()
+            .ok_or_else(|| err(Some(last_line), K::Truncated(format!("expected {nf} faces, found {i}"))))?;
         last_line = l;
         let mut it = line.split_whitespace();
         let t = it.next().unwrap_or("");
-        let n: usize = t.parse().map_err(|_| {
-            err(
-                Some(l),
-                K::BadNumber(format!("face {i} vertex count '{}'", truncate(t))),
-            )
-        })?;
+        let n: usize =
+            t.parse().map_err(|_| err(Some(l), K::BadNumber(format!("face {i} vertex count '{}'", truncate(t)))))?;
         if n < 3 {
             return Err(err(Some(l), K::FaceTooSmall(n)));
         }
         let mut poly = Vec::with_capacity(n.min(line.len()));
         for k in 0..n {
             let t = it.next().ok_or_else(|| {
-                err(
-                    Some(l),
-                    K::CountMismatch(format!("face {i} declares {n} vertices but lists {k}")),
-                )
+                err(Some(l), K::CountMismatch(format!("face {i} declares {n} vertices but lists {k}")))
             })?;
-            let idx: i64 = t.parse().map_err(|_| {
-                err(
-                    Some(l),
-                    K::BadNumber(format!("face {i} index '{}'", truncate(t))),
-                )
-            })?;
+            let idx: i64 =
+                t.parse().map_err(|_| err(Some(l), K::BadNumber(format!("face {i} index '{}'", truncate(t)))))?;
             if idx < 0 || idx as u64 >= nv as u64 {
-                return Err(err(
-                    Some(l),
-                    K::IndexOutOfRange {
-                        index: idx,
-                        vertex_count: nv,
-                    },
-                ));
+                return Err(err(Some(l), K::IndexOutOfRange { index: idx, vertex_count: nv }));
             }
             poly.push(idx as u32);
         }
@@ -195,15 +134,10 @@ pub fn parse_off_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
     if let Some((l, _)) = lines.next() {
         return Err(err(
             Some(l),
-            K::CountMismatch(format!(
-                "data after the {nv} vertices and {nf} faces the header declares"
-            )),
+            K::CountMismatch(format!("data after the {nv} vertices and {nf} faces the header declares")),
         ));
     }
-    Ok(PolygonMesh {
-        positions,
-        polygons,
-    })
+    Ok(PolygonMesh { positions, polygons })
 }
 
 /// Parses an OFF file into a triangle mesh (polygons fan-triangulated).
@@ -264,11 +198,7 @@ mod tests {
     #[test]
     fn reads_plain_and_glued_headers_and_comments() {
         let a = parse_off(b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "a").unwrap();
-        let b = parse_off(
-            b"# c\nOFF3 1 0 # counts\n\n0 0 0\n1 0 0 # v\n0 1 0\n3 0 1 2\n",
-            "b",
-        )
-        .unwrap();
+        let b = parse_off(b"# c\nOFF3 1 0 # counts\n\n0 0 0\n1 0 0 # v\n0 1 0\n3 0 1 2\n", "b").unwrap();
         assert_eq!(a, b);
         assert_eq!(a.faces, vec![[0, 1, 2]]);
         let c = parse_off(b"OFF\n3\n1\n0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 255 0 0\n", "c").unwrap();
@@ -298,10 +228,7 @@ mod tests {
         assert!(
             matches!(kind("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n"), (Some(6), K::CountMismatch(m)) if m.contains("declares 4 vertices but lists 3"))
         );
-        assert!(matches!(
-            kind("OFF\n3 1 0\n0 0\n1 0 0\n0 1 0\n3 0 1 2\n"),
-            (Some(3), K::CountMismatch(_))
-        ));
+        assert!(matches!(kind("OFF\n3 1 0\n0 0\n1 0 0\n0 1 0\n3 0 1 2\n"), (Some(3), K::CountMismatch(_))));
         assert!(
             matches!(kind("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 2\n"), (Some(7), K::CountMismatch(m)) if m.contains("data after"))
         );
@@ -311,23 +238,11 @@ mod tests {
     fn index_out_of_range() {
         assert_eq!(
             kind("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n"),
-            (
-                Some(6),
-                K::IndexOutOfRange {
-                    index: 3,
-                    vertex_count: 3
-                }
-            )
+            (Some(6), K::IndexOutOfRange { index: 3, vertex_count: 3 })
         );
         assert_eq!(
             kind("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n"),
-            (
-                Some(6),
-                K::IndexOutOfRange {
-                    index: -1,
-                    vertex_count: 3
-                }
-            )
+            (Some(6), K::IndexOutOfRange { index: -1, vertex_count: 3 })
         );
     }
 
@@ -337,18 +252,12 @@ mod tests {
             let s = format!("OFF\n3 1 0\n0 0 0\n1 {bad} 0\n0 1 0\n3 0 1 2\n");
             assert!(matches!(kind(&s), (Some(4), K::NonFinite(_))), "{bad}");
         }
-        assert!(matches!(
-            kind("OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n"),
-            (Some(4), K::BadNumber(_))
-        ));
+        assert!(matches!(kind("OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n"), (Some(4), K::BadNumber(_))));
     }
 
     #[test]
     fn small_faces() {
-        assert_eq!(
-            kind("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n"),
-            (Some(6), K::FaceTooSmall(2))
-        );
+        assert_eq!(kind("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2 0 1\n"), (Some(6), K::FaceTooSmall(2)));
     }
 
     #[test]
@@ -370,14 +279,7 @@ mod tests {
 
     #[test]
     fn write_read_round_trip() {
-        let m = Mesh::new(
-            vec![
-                DVec3::ZERO,
-                DVec3::new(1.0, -0.0, 0.5),
-                DVec3::new(0.25, 1.0, -2.0),
-            ],
-            vec![[0, 1, 2]],
-        );
+        let m = Mesh::new(vec![DVec3::ZERO, DVec3::new(1.0, -0.0, 0.5), DVec3::new(0.25, 1.0, -2.0)], vec![[0, 1, 2]]);
         let mut buf = Vec::new();
         write_off(&m, &mut buf).unwrap();
         assert_eq!(parse_off(&buf, "rt").unwrap(), m);

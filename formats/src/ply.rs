@@ -7,8 +7,8 @@ use crate::polygon::PolygonMesh;
 use glam::DVec3;
 use ply_rs_bw::parser::{Parser, Reader};
 use ply_rs_bw::ply::{
-    Addable, ElementDef, Encoding, Header, Property, PropertyAccess, PropertyAccessResult,
-    PropertyDef, PropertyType, ScalarType,
+    Addable, ElementDef, Encoding, Header, Property, PropertyAccess, PropertyAccessResult, PropertyDef, PropertyType,
+    ScalarType,
 };
 use ply_rs_bw::writer::Writer;
 use std::io::Write;
@@ -144,9 +144,7 @@ fn check_unique_properties(bytes: &[u8], name: &str) -> Result<(), MeshError> {
 pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshError> {
     let err = |kind| MeshError::new(name, None, kind);
     let mut reader = Reader::new(std::io::Cursor::new(bytes));
-    let header = Parser::<Skip>::new()
-        .read_header(&mut reader)
-        .map_err(|e| ply_error(name, e))?;
+    let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| ply_error(name, e))?;
     check_unique_properties(bytes, name)?;
     // Declared counts are checked against the bytes left before any
     // allocation: a vertex takes at least 3 bytes (binary) and a face at least 4.
@@ -156,11 +154,7 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
     let mut have_vertex = false;
     let mut have_face = false;
     for (ename, def) in &header.elements {
-        let min_size = if header.encoding == Encoding::Ascii {
-            2
-        } else {
-            1
-        };
+        let min_size = if header.encoding == Encoding::Ascii { 2 } else { 1 };
         if def.count.saturating_mul(min_size) > payload_len {
             return Err(err(K::Truncated(format!(
                 "header declares {} '{}' elements but the file has only {} bytes",
@@ -176,9 +170,7 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
                 positions.reserve(vs.len());
                 for (i, v) in vs.iter().enumerate() {
                     if v.seen != [true; 3] {
-                        return Err(err(K::CountMismatch(format!(
-                            "vertex {i} lacks an x, y or z property"
-                        ))));
+                        return Err(err(K::CountMismatch(format!("vertex {i} lacks an x, y or z property"))));
                     }
                     if v.p.iter().any(|c| !c.is_finite()) {
                         return Err(err(K::NonFinite(format!("vertex {i} = {:?}", v.p))));
@@ -193,11 +185,9 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
                     .map_err(|e| ply_error(name, e))?;
                 polygons.reserve(fs.len());
                 for (i, f) in fs.into_iter().enumerate() {
-                    let idx = f.indices.ok_or_else(|| {
-                        err(K::CountMismatch(format!(
-                            "face {i} has no vertex_indices list"
-                        )))
-                    })?;
+                    let idx = f
+                        .indices
+                        .ok_or_else(|| err(K::CountMismatch(format!("face {i} has no vertex_indices list"))))?;
                     polygons.push((i, idx));
                 }
             }
@@ -223,19 +213,13 @@ pub fn parse_ply_polygons(bytes: &[u8], name: &str) -> Result<PolygonMesh, MeshE
         let mut poly = Vec::with_capacity(idx.len());
         for &k in &idx {
             if k < 0 || k as u64 >= nv as u64 {
-                return Err(err(K::IndexOutOfRange {
-                    index: k,
-                    vertex_count: nv,
-                }));
+                return Err(err(K::IndexOutOfRange { index: k, vertex_count: nv }));
             }
             poly.push(k as u32);
         }
         out.push(poly);
     }
-    Ok(PolygonMesh {
-        positions,
-        polygons: out,
-    })
+    Ok(PolygonMesh { positions, polygons: out })
 }
 
 /// Parses a PLY file into a triangle mesh.
@@ -249,10 +233,7 @@ struct OutVertex {
 }
 impl PropertyAccess for OutVertex {
     fn new() -> Self {
-        OutVertex {
-            p: [0.0; 3],
-            n: None,
-        }
+        OutVertex { p: [0.0; 3], n: None }
     }
     fn get_float(&self, name: &str) -> Option<f32> {
         match name {
@@ -296,18 +277,13 @@ pub fn write_ply<W: Write>(
         names.extend(["nx", "ny", "nz"]);
     }
     for n in names {
-        vdef.properties.add(PropertyDef::new(
-            n.to_string(),
-            PropertyType::Scalar(ScalarType::Float),
-        ));
+        vdef.properties.add(PropertyDef::new(n.to_string(), PropertyType::Scalar(ScalarType::Float)));
     }
     vdef.count = mesh.positions.len();
     header.elements.add(vdef);
     let mut fdef = ElementDef::new("face".to_string());
-    fdef.properties.add(PropertyDef::new(
-        "vertex_indices".to_string(),
-        PropertyType::List(ScalarType::UChar, ScalarType::Int),
-    ));
+    fdef.properties
+        .add(PropertyDef::new("vertex_indices".to_string(), PropertyType::List(ScalarType::UChar, ScalarType::Int)));
     fdef.count = mesh.faces.len();
     header.elements.add(fdef);
 
@@ -318,18 +294,10 @@ pub fn write_ply<W: Write>(
         .positions
         .iter()
         .enumerate()
-        .map(|(i, p)| OutVertex {
-            p: p.as_vec3().to_array(),
-            n: normals.map(|n| n[i].as_vec3().to_array()),
-        })
+        .map(|(i, p)| OutVertex { p: p.as_vec3().to_array(), n: normals.map(|n| n[i].as_vec3().to_array()) })
         .collect();
-    vw.write_payload_of_element(&mut w, &verts, &header.elements["vertex"], &header)
-        .map_err(io_err)?;
-    let faces: Vec<OutFace> = mesh
-        .faces
-        .iter()
-        .map(|f| OutFace([f[0] as i32, f[1] as i32, f[2] as i32]))
-        .collect();
+    vw.write_payload_of_element(&mut w, &verts, &header.elements["vertex"], &header).map_err(io_err)?;
+    let faces: Vec<OutFace> = mesh.faces.iter().map(|f| OutFace([f[0] as i32, f[1] as i32, f[2] as i32])).collect();
     Writer::<OutFace>::new()
         .write_payload_of_element(&mut w, &faces, &header.elements["face"], &header)
         .map_err(io_err)?;
@@ -360,9 +328,7 @@ pub fn read_ply_normals(bytes: &[u8], name: &str) -> Result<Option<Vec<DVec3>>, 
         }
     }
     let mut reader = Reader::new(std::io::Cursor::new(bytes));
-    let header = Parser::<Skip>::new()
-        .read_header(&mut reader)
-        .map_err(|e| ply_error(name, e))?;
+    let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| ply_error(name, e))?;
     let Some(def) = header.elements.get("vertex") else {
         return Ok(None);
     };
@@ -370,18 +336,10 @@ pub fn read_ply_normals(bytes: &[u8], name: &str) -> Result<Option<Vec<DVec3>>, 
         return Ok(None);
     }
     if def.count > bytes.len() {
-        return Err(MeshError::new(
-            name,
-            None,
-            K::Truncated("vertex count exceeds file size".into()),
-        ));
+        return Err(MeshError::new(name, None, K::Truncated("vertex count exceeds file size".into())));
     }
-    let ns = Parser::<N>::new()
-        .read_payload_for_element(&mut reader, def, &header)
-        .map_err(|e| ply_error(name, e))?;
-    Ok(Some(
-        ns.into_iter().map(|n| DVec3::from_array(n.n)).collect(),
-    ))
+    let ns = Parser::<N>::new().read_payload_for_element(&mut reader, def, &header).map_err(|e| ply_error(name, e))?;
+    Ok(Some(ns.into_iter().map(|n| DVec3::from_array(n.n)).collect()))
 }
 
 #[cfg(test)]
@@ -430,18 +388,9 @@ mod tests {
 
     #[test]
     fn truncated_ascii_and_bad_index_and_nan_and_small_face() {
-        assert!(matches!(
-            kind(ASCII[..ASCII.len() - 10].as_bytes()),
-            K::Truncated(_)
-        ));
+        assert!(matches!(kind(ASCII[..ASCII.len() - 10].as_bytes()), K::Truncated(_)));
         let s = ASCII.replace("4 0 1 2 3", "4 0 1 2 7");
-        assert_eq!(
-            kind(s.as_bytes()),
-            K::IndexOutOfRange {
-                index: 7,
-                vertex_count: 4
-            }
-        );
+        assert_eq!(kind(s.as_bytes()), K::IndexOutOfRange { index: 7, vertex_count: 4 });
         let s = ASCII.replace("1 1 0\n", "1 nan 0\n");
         assert!(matches!(kind(s.as_bytes()), K::NonFinite(_) | K::Format(_)));
         let s = ASCII.replace("4 0 1 2 3", "2 0 1");

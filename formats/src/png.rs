@@ -60,7 +60,9 @@ pub fn decode(png: &[u8], layout: Layout) -> Result<Decoded, String> {
     let found = img.color();
     let ok = matches!(
         (layout, found),
-        (Layout::L8, image::ColorType::L8) | (Layout::L16, image::ColorType::L16) | (Layout::Rgb8, image::ColorType::Rgb8)
+        (Layout::L8, image::ColorType::L8)
+            | (Layout::L16, image::ColorType::L16)
+            | (Layout::Rgb8, image::ColorType::Rgb8)
     );
     if !ok {
         return Err(format!("PNG is {found:?}, expected {layout:?}"));

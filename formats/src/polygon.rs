@@ -20,9 +20,6 @@ impl PolygonMesh {
                 faces.push([p[0], p[k], p[k + 1]]);
             }
         }
-        Mesh {
-            positions: self.positions,
-            faces,
-        }
+        Mesh { positions: self.positions, faces }
     }
 }

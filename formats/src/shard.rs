@@ -10,8 +10,17 @@ use std::path::{Path, PathBuf};
 
 /// Member extensions of a sample, in the order they are written.
 pub const MEMBERS: [&str; 11] = [
-    "depth.png", "json", "mask.png", "normal.png", "sil0.png", "sil1.png", "sil2.png", "sil3.png",
-    "sil4.png", "sil5.png", "sketch.png",
+    "depth.png",
+    "json",
+    "mask.png",
+    "normal.png",
+    "sil0.png",
+    "sil1.png",
+    "sil2.png",
+    "sil3.png",
+    "sil4.png",
+    "sil5.png",
+    "sketch.png",
 ];
 
 /// Builds a shard in memory.
@@ -174,7 +183,10 @@ mod tests {
         let mut w = ShardWriter::new();
         for k in 0..3 {
             let key = format!("cat-0001_l0_v{k:02}");
-            w.add_sample(&key, &[("json", b"{}".to_vec()), ("depth.png", vec![k as u8; 700]), ("mask.png", vec![1; 5])]);
+            w.add_sample(
+                &key,
+                &[("json", b"{}".to_vec()), ("depth.png", vec![k as u8; 700]), ("mask.png", vec![1; 5])],
+            );
         }
         w.finish()
     }

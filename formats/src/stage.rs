@@ -4,13 +4,13 @@
 
 use crate::atomic::write_json_atomic;
 use crate::summary::{Failure, StageSummary, Timings};
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use clap::Args;
 
 /// One object of the collection as listed by `rdsr-prep list` into `OUT/objects.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,8 +42,7 @@ impl ObjectList {
     /// Reads `OUT/objects.json`, with a message that says to run `rdsr-prep list` first.
     pub fn read(out: &Path) -> Result<Self, String> {
         let p = Self::path(out);
-        let bytes = std::fs::read(&p)
-            .map_err(|e| format!("{}: {e} (run `rdsr-prep list` first)", p.display()))?;
+        let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e} (run `rdsr-prep list` first)", p.display()))?;
         serde_json::from_slice(&bytes).map_err(|e| format!("{}: {e}", p.display()))
     }
 
@@ -59,12 +58,7 @@ impl ObjectList {
                     .iter()
                     .find(|o| &o.object == id)
                     .cloned()
-                    .ok_or_else(|| {
-                        format!(
-                            "object '{id}' is not in {}",
-                            Self::path(Path::new("OUT")).display()
-                        )
-                    })
+                    .ok_or_else(|| format!("object '{id}' is not in {}", Self::path(Path::new("OUT")).display()))
             })
             .collect()
     }
@@ -72,9 +66,7 @@ impl ObjectList {
 
 /// Path of the failure record of `object` in `stage`.
 pub fn failure_path(out: &Path, stage: &str, object: &str) -> PathBuf {
-    out.join("failed")
-        .join(stage)
-        .join(format!("{object}.json"))
+    out.join("failed").join(stage).join(format!("{object}.json"))
 }
 
 /// Result of one object.
@@ -108,49 +100,35 @@ pub fn run_objects<F>(
 where
     F: Fn(&ObjectEntry) -> Result<(), String> + Sync,
 {
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(objects.len() as u64)
-    };
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(objects.len() as u64) };
     bar.set_style(
-        ProgressStyle::with_template(
-            "{prefix:>6} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta} {msg}",
-        )
-        .unwrap()
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{prefix:>6} [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta} {msg}")
+            .unwrap()
+            .progress_chars("=> "),
     );
     bar.set_prefix(stage.to_string());
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("thread pool");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
     let outcomes: Vec<Outcome> = pool.install(|| {
         objects
             .par_iter()
             .map(|o| {
                 let t = Instant::now();
                 // A panic in one object is a bug, but it must not take the others down.
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(o)))
-                    .unwrap_or_else(|p| {
-                        let msg = p
-                            .downcast_ref::<String>()
-                            .cloned()
-                            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                            .unwrap_or_default();
-                        Err(format!("internal error (please report): {msg}"))
-                    });
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(o))).unwrap_or_else(|p| {
+                    let msg = p
+                        .downcast_ref::<String>()
+                        .cloned()
+                        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                        .unwrap_or_default();
+                    Err(format!("internal error (please report): {msg}"))
+                });
                 let fpath = failure_path(out, stage, &o.object);
                 match &r {
                     Ok(()) => {
                         let _ = std::fs::remove_file(&fpath);
                     }
                     Err(e) => {
-                        let f = Failure {
-                            object: o.object.clone(),
-                            source: o.path.clone(),
-                            error: e.clone(),
-                        };
+                        let f = Failure { object: o.object.clone(), source: o.path.clone(), error: e.clone() };
                         if let Err(io) = write_json_atomic(&fpath, &f) {
                             bar.println(format!("cannot record failure: {io}"));
                         }
@@ -193,11 +171,7 @@ where
     for o in &list.objects {
         if done(o) {
             n_done += 1;
-            *per_category
-                .entry(o.category.clone())
-                .or_default()
-                .entry(o.split.clone())
-                .or_default() += 1;
+            *per_category.entry(o.category.clone()).or_default().entry(o.split.clone()).or_default() += 1;
         } else {
             let f = std::fs::read(failure_path(out, stage, &o.object))
                 .ok()
@@ -236,24 +210,17 @@ pub fn report(out: &Path, summary: &StageSummary, keep_going: bool) -> std::io::
     let path = out.join("summary").join(format!("{}.json", summary.stage));
     write_json_atomic(&path, summary)?;
     for f in &summary.failed {
-        eprintln!(
-            "{}: FAILED {} ({}): {}",
-            summary.stage, f.object, f.source, f.error
-        );
+        eprintln!("{}: FAILED {} ({}): {}", summary.stage, f.object, f.source, f.error);
     }
-    let cats: Vec<String> = summary
-        .per_category
-        .iter()
-        .map(|(c, s)| format!("{c} {}", s.values().sum::<usize>()))
-        .collect();
-    let splits = summary.per_category.values().flat_map(|s| s.iter()).fold(
-        BTreeMap::<&str, usize>::new(),
-        |mut m, (k, v)| {
+    let cats: Vec<String> =
+        summary.per_category.iter().map(|(c, s)| format!("{c} {}", s.values().sum::<usize>())).collect();
+    let splits =
+        summary.per_category.values().flat_map(|s| s.iter()).fold(BTreeMap::<&str, usize>::new(), |mut m, (k, v)| {
             *m.entry(k.as_str()).or_default() += v;
             m
-        },
-    );
-    let took = if summary.timings.wall_s > 0.0 { format!(" in {:.1} s", summary.timings.wall_s) } else { String::new() };
+        });
+    let took =
+        if summary.timings.wall_s > 0.0 { format!(" in {:.1} s", summary.timings.wall_s) } else { String::new() };
     println!(
         "{}: {} of {} objects done, {} failed{took}; splits {:?}; categories: {} -> {}",
         summary.stage,
@@ -264,11 +231,7 @@ pub fn report(out: &Path, summary: &StageSummary, keep_going: bool) -> std::io::
         cats.join(", "),
         path.display()
     );
-    Ok(if summary.failed.is_empty() || keep_going {
-        0
-    } else {
-        1
-    })
+    Ok(if summary.failed.is_empty() || keep_going { 0 } else { 1 })
 }
 
 /// Options shared by the `run` commands.
@@ -317,7 +280,6 @@ impl RunArgs {
     }
 }
 
-
 /// How a stage's summary is made: which objects count as done, and its statistics.
 pub struct StageDef<'a> {
     pub name: &'static str,
@@ -328,7 +290,13 @@ pub struct StageDef<'a> {
 
 impl StageDef<'_> {
     /// Writes and prints the summary from what is on disk; returns the exit code.
-    pub fn summary(&self, list: &ObjectList, outcomes: &[Outcome], wall_s: f64, keep_going: bool) -> std::io::Result<i32> {
+    pub fn summary(
+        &self,
+        list: &ObjectList,
+        outcomes: &[Outcome],
+        wall_s: f64,
+        keep_going: bool,
+    ) -> std::io::Result<i32> {
         let s = summarise(self.name, self.out, list, outcomes, wall_s, (self.stats)(list), |o| (self.done)(o));
         report(self.out, &s, keep_going)
     }
@@ -352,7 +320,13 @@ where
 
 /// Writes the summary unless `--no-summary`; returns the exit code (1 when
 /// objects failed, unless `--keep-going`).
-pub fn finish(stage: &StageDef, args: &RunArgs, list: &ObjectList, outcomes: &[Outcome], t: Instant) -> std::io::Result<i32> {
+pub fn finish(
+    stage: &StageDef,
+    args: &RunArgs,
+    list: &ObjectList,
+    outcomes: &[Outcome],
+    t: Instant,
+) -> std::io::Result<i32> {
     let failed = outcomes.iter().any(|o| o.error.is_some());
     let own_code = if failed && !args.keep_going { 1 } else { 0 };
     if args.no_summary {

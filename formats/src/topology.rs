@@ -80,9 +80,8 @@ pub fn topology(mesh: &Mesh) -> Topology {
             }
         }
     }
-    let components = (0..mesh.positions.len() as u32)
-        .filter(|&v| used[v as usize] && find(&mut parent, v) == v)
-        .count();
+    let components =
+        (0..mesh.positions.len() as u32).filter(|&v| used[v as usize] && find(&mut parent, v) == v).count();
     let chi = mesh.positions.len() as i64 - edges.len() as i64 + mesh.faces.len() as i64;
     let closed = boundary == 0;
     let edge_manifold = non_manifold == 0;
@@ -108,10 +107,7 @@ mod tests {
     use glam::DVec3;
 
     fn tetra() -> Mesh {
-        Mesh::new(
-            vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z],
-            vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
-        )
+        Mesh::new(vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::Z], vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
     }
 
     #[test]

@@ -119,10 +119,7 @@ mod alloc_count {
         ON.with(|o| o.set(true));
         let r = f();
         ON.with(|o| o.set(false));
-        let usage = Usage {
-            peak: PEAK.with(|p| p.get()).max(0) as usize,
-            largest: LARGEST.with(|l| l.get()),
-        };
+        let usage = Usage { peak: PEAK.with(|p| p.get()).max(0) as usize, largest: LARGEST.with(|l| l.get()) };
         (r, usage)
     }
 }
@@ -208,10 +205,7 @@ impl Poly {
         out
     }
     fn from_mesh(m: &Mesh) -> Poly {
-        Poly {
-            positions: m.positions.clone(),
-            polys: m.faces.iter().map(|f| f.to_vec()).collect(),
-        }
+        Poly { positions: m.positions.clone(), polys: m.faces.iter().map(|f| f.to_vec()).collect() }
     }
 }
 
@@ -227,17 +221,11 @@ fn random_coord(rng: &mut Rng) -> f64 {
 
 fn random_poly(rng: &mut Rng, max_vertices: usize, max_faces: usize, max_sides: usize) -> Poly {
     let nv = rng.range(1, max_vertices);
-    let positions = (0..nv)
-        .map(|_| DVec3::new(random_coord(rng), random_coord(rng), random_coord(rng)))
-        .collect();
+    let positions = (0..nv).map(|_| DVec3::new(random_coord(rng), random_coord(rng), random_coord(rng))).collect();
     let nf = rng.range(0, max_faces);
     let polys = (0..nf)
         .map(|_| {
-            let sides = if rng.chance(0.7) {
-                3
-            } else {
-                rng.range(3, max_sides)
-            };
+            let sides = if rng.chance(0.7) { 3 } else { rng.range(3, max_sides) };
             (0..sides).map(|_| rng.below(nv) as u32).collect()
         })
         .collect();
@@ -260,10 +248,12 @@ fn obj_reader_view(m: &Mesh) -> Mesh {
     let faces = m
         .faces
         .iter()
-        .map(|f| f.map(|v| {
-            let p = m.positions[v as usize];
-            first[&[p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]]
-        }))
+        .map(|f| {
+            f.map(|v| {
+                let p = m.positions[v as usize];
+                first[&[p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]]
+            })
+        })
         .collect();
     Mesh::new(m.positions.clone(), faces)
 }
@@ -271,10 +261,7 @@ fn obj_reader_view(m: &Mesh) -> Mesh {
 fn approx_eq(a: &Mesh, b: &Mesh, tol: f64) -> bool {
     a.faces == b.faces
         && a.positions.len() == b.positions.len()
-        && a.positions
-            .iter()
-            .zip(&b.positions)
-            .all(|(p, q)| (*p - *q).abs().max_element() <= tol)
+        && a.positions.iter().zip(&b.positions).all(|(p, q)| (*p - *q).abs().max_element() <= tol)
 }
 
 /// `write_off` prints `{:.6}`: at most half a unit of the 6th decimal off.
@@ -437,11 +424,7 @@ struct PlyFile {
 /// A PLY file with randomly chosen property types and order, extra
 /// properties and elements, comments; `expected` is what it must parse to.
 fn write_ply_custom(p: &Poly, enc: Enc, rng: &mut Rng) -> PlyFile {
-    let nl = if enc == Enc::Ascii && rng.chance(0.2) {
-        "\r\n"
-    } else {
-        "\n"
-    };
+    let nl = if enc == Enc::Ascii && rng.chance(0.2) { "\r\n" } else { "\n" };
     // Vertex properties: x, y, z in float or double plus extras, shuffled.
     let mut vprops: Vec<(&str, Ty)> = vec![
         ("x", *rng.pick(&[Ty::Float, Ty::Double])),
@@ -452,11 +435,7 @@ fn write_ply_custom(p: &Poly, enc: Enc, rng: &mut Rng) -> PlyFile {
         vprops.extend([("nx", Ty::Float), ("ny", Ty::Float), ("nz", Ty::Float)]);
     }
     if rng.chance(0.3) {
-        vprops.extend([
-            ("red", Ty::UChar),
-            ("green", Ty::UChar),
-            ("blue", Ty::UChar),
-        ]);
+        vprops.extend([("red", Ty::UChar), ("green", Ty::UChar), ("blue", Ty::UChar)]);
     }
     if rng.chance(0.1) {
         vprops.push(("quality", Ty::Double));
@@ -493,9 +472,7 @@ fn write_ply_custom(p: &Poly, enc: Enc, rng: &mut Rng) -> PlyFile {
     }
     let edge_header = |h: &mut String, rng: &mut Rng| {
         if edges > 0 || rng.chance(0.1) {
-            h.push_str(&format!(
-                "element edge {edges}{nl}property int vertex1{nl}property int vertex2{nl}"
-            ));
+            h.push_str(&format!("element edge {edges}{nl}property int vertex1{nl}property int vertex2{nl}"));
         }
     };
     if edge_pos == 0 {
@@ -515,11 +492,7 @@ fn write_ply_custom(p: &Poly, enc: Enc, rng: &mut Rng) -> PlyFile {
     if face_extra_before {
         h.push_str(&format!("property uchar flags{nl}"));
     }
-    h.push_str(&format!(
-        "property list {} {} {list_name}{nl}",
-        count_ty.name(rng),
-        idx_ty.name(rng)
-    ));
+    h.push_str(&format!("property list {} {} {list_name}{nl}", count_ty.name(rng), idx_ty.name(rng)));
     if face_texcoord {
         h.push_str(&format!("property list uchar float texcoord{nl}"));
     }
@@ -605,11 +578,7 @@ fn write_ply_custom(p: &Poly, enc: Enc, rng: &mut Rng) -> PlyFile {
     }
     let mut bytes = h.into_bytes();
     bytes.extend_from_slice(&body);
-    PlyFile {
-        bytes,
-        expected: Mesh::new(positions, p.fan()),
-        header_len,
-    }
+    PlyFile { bytes, expected: Mesh::new(positions, p.fan()), header_len }
 }
 
 /// An OBJ file with vt/vn, the four index forms, relative indices, colours,
@@ -619,19 +588,14 @@ fn write_obj_rich(p: &Poly, rng: &mut Rng) -> (Vec<u8>, Mesh) {
     // Groups make the reader weld bit-identical positions: only use them
     // when all positions differ, so the expected mesh stays simple.
     let distinct = {
-        let mut keys: Vec<[u64; 3]> = rounded
-            .iter()
-            .map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()])
-            .collect();
+        let mut keys: Vec<[u64; 3]> = rounded.iter().map(|v| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]).collect();
         keys.sort_unstable();
         keys.windows(2).all(|w| w[0] != w[1])
     };
     let nl = if rng.chance(0.2) { "\r\n" } else { "\n" };
     let mut s = String::new();
     if rng.chance(0.3) {
-        s.push_str(&format!(
-            "# exported by the fuzz test{nl}mtllib none.mtl{nl}"
-        ));
+        s.push_str(&format!("# exported by the fuzz test{nl}mtllib none.mtl{nl}"));
     }
     if rng.chance(0.3) {
         s.push_str(&format!("o object{nl}"));
@@ -658,11 +622,7 @@ fn write_obj_rich(p: &Poly, rng: &mut Rng) -> (Vec<u8>, Mesh) {
     let nv = p.positions.len() as i64;
     for f in &p.polys {
         if distinct && rng.chance(0.1) {
-            s.push_str(&format!(
-                "{} part{}{nl}",
-                rng.pick(&["g", "o"]),
-                rng.below(5)
-            ));
+            s.push_str(&format!("{} part{}{nl}", rng.pick(&["g", "o"]), rng.below(5)));
         }
         if rng.chance(0.05) {
             s.push_str(&format!("usemtl none{nl}s 1{nl}"));
@@ -670,11 +630,7 @@ fn write_obj_rich(p: &Poly, rng: &mut Rng) -> (Vec<u8>, Mesh) {
         s.push('f');
         let form = rng.below(4);
         for &i in f {
-            let v = if rng.chance(0.2) {
-                i as i64 - nv
-            } else {
-                i as i64 + 1
-            };
+            let v = if rng.chance(0.2) { i as i64 - nv } else { i as i64 + 1 };
             let t = 1 + rng.below(nvt.max(1));
             let n = 1 + rng.below(nvn.max(1));
             match form {
@@ -758,12 +714,10 @@ const INTERESTING: &[&str] = &[
 
 fn soup_tokens(fmt: Fmt) -> &'static [&'static str] {
     match fmt {
-        Fmt::Off => &[
-            "OFF", "COFF", "NOFF", "3", "4", "0", "1", "2", "0.5", "-1", "#",
-        ],
+        Fmt::Off => &["OFF", "COFF", "NOFF", "3", "4", "0", "1", "2", "0.5", "-1", "#"],
         Fmt::Obj => &[
-            "v", "vt", "vn", "f", "l", "p", "g", "o", "s", "usemtl", "mtllib", "1", "2", "3", "-1",
-            "1/1", "1//1", "1/1/1", "0.5", "#",
+            "v", "vt", "vn", "f", "l", "p", "g", "o", "s", "usemtl", "mtllib", "1", "2", "3", "-1", "1/1", "1//1",
+            "1/1/1", "0.5", "#",
         ],
         Fmt::PlyAscii | Fmt::PlyBin => &[
             "ply",
@@ -807,11 +761,7 @@ fn token_soup(fmt: Fmt, rng: &mut Rng) -> Vec<u8> {
     let words = soup_tokens(fmt);
     let n = rng.range(0, 150);
     for _ in 0..n {
-        let t = if rng.chance(0.8) {
-            *rng.pick(words)
-        } else {
-            *rng.pick(INTERESTING)
-        };
+        let t = if rng.chance(0.8) { *rng.pick(words) } else { *rng.pick(INTERESTING) };
         s.push_str(t);
         s.push_str(if rng.chance(0.25) { "\n" } else { " " });
     }
@@ -901,11 +851,8 @@ fn mutate(rng: &mut Rng, data: &mut Vec<u8>, splice: &[u8]) -> MutationKind {
         }
         6 | 7 => {
             // Replace a token (in a PLY file, preferably one of its header).
-            let limit = if data.starts_with(b"ply") && rng.chance(0.5) {
-                ply_header_end(data).unwrap_or(len)
-            } else {
-                len
-            };
+            let limit =
+                if data.starts_with(b"ply") && rng.chance(0.5) { ply_header_end(data).unwrap_or(len) } else { len };
             let spans = token_spans(data, limit);
             if !spans.is_empty() {
                 let (s, e) = *rng.pick(&spans);
@@ -915,8 +862,7 @@ fn mutate(rng: &mut Rng, data: &mut Vec<u8>, splice: &[u8]) -> MutationKind {
         }
         8 => {
             // Duplicate, delete or swap whole lines.
-            let text_lines: Vec<Vec<u8>> =
-                data.split(|&b| b == b'\n').map(|l| l.to_vec()).collect();
+            let text_lines: Vec<Vec<u8>> = data.split(|&b| b == b'\n').map(|l| l.to_vec()).collect();
             if text_lines.len() > 1 {
                 let mut lines = text_lines;
                 let i = rng.below(lines.len());
@@ -994,10 +940,7 @@ impl Fmt {
 }
 
 fn hex(bytes: &[u8], max: usize) -> String {
-    let mut s: String = bytes[..bytes.len().min(max)]
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let mut s: String = bytes[..bytes.len().min(max)].iter().map(|b| format!("{b:02x}")).collect();
     if bytes.len() > max {
         s.push_str(&format!("... ({} bytes)", bytes.len()));
     }
@@ -1087,14 +1030,10 @@ fn check_error(name: &str, bytes: &[u8], e: &MeshError) -> Result<(), String> {
             lines += 1;
         }
         if l == 0 || (!binary_ply && l > lines) {
-            return Err(format!(
-                "error line {l} outside the file's {lines} lines: {shown}"
-            ));
+            return Err(format!("error line {l} outside the file's {lines} lines: {shown}"));
         }
         if !shown.contains(&format!("{name}:{l}:")) {
-            return Err(format!(
-                "error with line {l} does not show 'file:line:': {shown}"
-            ));
+            return Err(format!("error with line {l} does not show 'file:line:': {shown}"));
         }
     }
     Ok(())
@@ -1107,9 +1046,7 @@ fn is_binary_ply(bytes: &[u8]) -> bool {
         return false;
     }
     for line in bytes.split(|&b| b == b'\n') {
-        let mut words = line
-            .split(|b| b.is_ascii_whitespace())
-            .filter(|w| !w.is_empty());
+        let mut words = line.split(|b| b.is_ascii_whitespace()).filter(|w| !w.is_empty());
         match words.next() {
             Some(b"end_header") => return false,
             Some(b"format") => return words.next().is_some_and(|w| w.starts_with(b"binary")),
@@ -1142,13 +1079,7 @@ fn run_checked(name: &str, bytes: &[u8]) -> Result<Outcome, String> {
     let elapsed = start.elapsed();
     let (result, check) = match caught {
         Ok(x) => x,
-        Err(p) => {
-            return Err(format!(
-                "PANIC: {}\n  {}",
-                panic_message(p.as_ref()),
-                describe(name, bytes)
-            ))
-        }
+        Err(p) => return Err(format!("PANIC: {}\n  {}", panic_message(p.as_ref()), describe(name, bytes))),
     };
     if let Err(msg) = check {
         return Err(format!("{msg}\n  {}", describe(name, bytes)));
@@ -1157,11 +1088,7 @@ fn run_checked(name: &str, bytes: &[u8]) -> Result<Outcome, String> {
         return Err(format!("took {elapsed:?}\n  {}", describe(name, bytes)));
     }
     if usage.peak > memory_budget(bytes.len()) || usage.largest > memory_budget(bytes.len()) {
-        return Err(format!(
-            "allocated {usage:?} for {} bytes of input\n  {}",
-            bytes.len(),
-            describe(name, bytes)
-        ));
+        return Err(format!("allocated {usage:?} for {} bytes of input\n  {}", bytes.len(), describe(name, bytes)));
     }
     Ok(Outcome { result, elapsed })
 }
@@ -1197,43 +1124,26 @@ fn check_truncation(
                 full.faces.len(),
                 what()
             )),
-            Err(e) if cut >= header_len && !matches!(e.kind, MeshErrorKind::Truncated(_)) => Err(
-                format!("truncated payload gave {e:?}, not Truncated, {}", what()),
-            ),
+            Err(e) if cut >= header_len && !matches!(e.kind, MeshErrorKind::Truncated(_)) => {
+                Err(format!("truncated payload gave {e:?}, not Truncated, {}", what()))
+            }
             Err(_) => Ok(()),
         },
         TruncRule::Text => {
-            let end = orig
-                .iter()
-                .rposition(|b| !b.is_ascii_whitespace())
-                .map_or(0, |i| i + 1);
-            let last_start = orig[..end]
-                .iter()
-                .rposition(|b| b.is_ascii_whitespace())
-                .map_or(0, |i| i + 1);
+            let end = orig.iter().rposition(|b| !b.is_ascii_whitespace()).map_or(0, |i| i + 1);
+            let last_start = orig[..end].iter().rposition(|b| b.is_ascii_whitespace()).map_or(0, |i| i + 1);
             match r {
                 Ok(m) if cut >= end => {
                     if m != full {
-                        Err(format!(
-                            "cut in trailing whitespace changed the mesh, {}",
-                            what()
-                        ))
+                        Err(format!("cut in trailing whitespace changed the mesh, {}", what()))
                     } else {
                         Ok(())
                     }
                 }
-                Err(e) if cut >= end => Err(format!(
-                    "cut in trailing whitespace made it fail: {e}, {}",
-                    what()
-                )),
+                Err(e) if cut >= end => Err(format!("cut in trailing whitespace made it fail: {e}, {}", what())),
                 Ok(m) if cut > last_start => {
-                    if m.positions.len() != full.positions.len()
-                        || m.faces.len() != full.faces.len()
-                    {
-                        Err(format!(
-                            "cut in the last token dropped elements, {}",
-                            what()
-                        ))
+                    if m.positions.len() != full.positions.len() || m.faces.len() != full.faces.len() {
+                        Err(format!("cut in the last token dropped elements, {}", what()))
                     } else {
                         Ok(())
                     }
@@ -1272,23 +1182,11 @@ fn valid_sample(fmt: Fmt, rng: &mut Rng, max_vertices: usize, max_faces: usize) 
                 let m = random_mesh(rng, max_vertices, max_faces);
                 let mut bytes = Vec::new();
                 off::write_off(&m, &mut bytes).unwrap();
-                Sample {
-                    fmt,
-                    bytes,
-                    expected: m,
-                    tol: OFF_TOL,
-                    trunc: Some(TruncRule::Text),
-                }
+                Sample { fmt, bytes, expected: m, tol: OFF_TOL, trunc: Some(TruncRule::Text) }
             } else {
                 let p = random_poly(rng, max_vertices, max_faces, 7);
                 let bytes = write_off_rich(&p, rng);
-                Sample {
-                    fmt,
-                    bytes,
-                    expected: Mesh::new(p.positions.clone(), p.fan()),
-                    tol: 0.0,
-                    trunc: None,
-                }
+                Sample { fmt, bytes, expected: Mesh::new(p.positions.clone(), p.fan()), tol: 0.0, trunc: None }
             }
         }
         Fmt::PlyAscii => {
@@ -1296,20 +1194,13 @@ fn valid_sample(fmt: Fmt, rng: &mut Rng, max_vertices: usize, max_faces: usize) 
             let f = write_ply_custom(&p, Enc::Ascii, rng);
             // Only the payload of our ASCII writer is free of comments, so
             // the text rule holds for it.
-            Sample {
-                fmt,
-                bytes: f.bytes,
-                expected: f.expected,
-                tol: 0.0,
-                trunc: Some(TruncRule::Text),
-            }
+            Sample { fmt, bytes: f.bytes, expected: f.expected, tol: 0.0, trunc: Some(TruncRule::Text) }
         }
         Fmt::PlyBin => {
             if rng.chance(0.5) {
                 let m = random_mesh(rng, max_vertices, max_faces);
                 let normals = rng.chance(0.5).then(|| m.vertex_normals());
-                let comments: Vec<String> =
-                    (0..rng.small(3)).map(|i| format!("comment {i}")).collect();
+                let comments: Vec<String> = (0..rng.small(3)).map(|i| format!("comment {i}")).collect();
                 let mut bytes = Vec::new();
                 ply::write_ply(&m, normals.as_deref(), &comments, &mut bytes).unwrap();
                 let header_len = ply_header_end(&bytes).unwrap();
@@ -1329,9 +1220,7 @@ fn valid_sample(fmt: Fmt, rng: &mut Rng, max_vertices: usize, max_faces: usize) 
                     bytes: f.bytes,
                     expected: f.expected,
                     tol: 0.0,
-                    trunc: Some(TruncRule::Binary {
-                        header_len: f.header_len,
-                    }),
+                    trunc: Some(TruncRule::Binary { header_len: f.header_len }),
                 }
             }
         }
@@ -1340,23 +1229,11 @@ fn valid_sample(fmt: Fmt, rng: &mut Rng, max_vertices: usize, max_faces: usize) 
                 let m = random_mesh(rng, max_vertices, max_faces);
                 let mut bytes = Vec::new();
                 obj::write_obj(&m, &mut bytes).unwrap();
-                Sample {
-                    fmt,
-                    bytes,
-                    expected: obj_reader_view(&m.rounded_to_f32()),
-                    tol: 0.0,
-                    trunc: None,
-                }
+                Sample { fmt, bytes, expected: obj_reader_view(&m.rounded_to_f32()), tol: 0.0, trunc: None }
             } else {
                 let p = random_poly(rng, max_vertices, max_faces, 7);
                 let (bytes, expected) = write_obj_rich(&p, rng);
-                Sample {
-                    fmt,
-                    bytes,
-                    expected,
-                    tol: 0.0,
-                    trunc: None,
-                }
+                Sample { fmt, bytes, expected, tol: 0.0, trunc: None }
             }
         }
     }
@@ -1373,11 +1250,7 @@ fn check_round_trip(name: &str, s: &Sample) -> Result<Outcome, String> {
             s.expected,
             describe(name, &s.bytes)
         )),
-        Err(e) => Err(format!(
-            "{:?} valid file failed: {e}\n  {}",
-            s.fmt,
-            describe(name, &s.bytes)
-        )),
+        Err(e) => Err(format!("{:?} valid file failed: {e}\n  {}", s.fmt, describe(name, &s.bytes))),
     }
 }
 
@@ -1396,13 +1269,7 @@ fn config(cases: u32) -> ProptestConfig {
 }
 
 fn coord_strategy() -> impl Strategy<Value = f64> {
-    prop_oneof![
-        Just(0.0),
-        (-10i32..=10).prop_map(f64::from),
-        -1.0f64..1.0,
-        -1000.0f64..1000.0,
-        -1e-6f64..1e-6,
-    ]
+    prop_oneof![Just(0.0), (-10i32..=10).prop_map(f64::from), -1.0f64..1.0, -1000.0f64..1000.0, -1e-6f64..1e-6,]
 }
 
 /// Meshes of 1..50 vertices and up to 80 random (possibly degenerate) faces.
@@ -1610,20 +1477,13 @@ proptest! {
     }
 }
 
-fn truncation_case(
-    name: &str,
-    bytes: &[u8],
-    rule: TruncRule,
-    cut: f64,
-) -> Result<(), TestCaseError> {
-    let full = parse_mesh(bytes, name)
-        .map_err(|e| TestCaseError::fail(format!("valid file failed: {e}")))?;
+fn truncation_case(name: &str, bytes: &[u8], rule: TruncRule, cut: f64) -> Result<(), TestCaseError> {
+    let full = parse_mesh(bytes, name).map_err(|e| TestCaseError::fail(format!("valid file failed: {e}")))?;
     let k = ((bytes.len() as f64) * cut) as usize;
     let data = &bytes[..k];
     let out = run_checked(name, data).map_err(TestCaseError::fail)?;
     as_case(
-        check_truncation(rule, bytes, k, &full, &out.result)
-            .map_err(|m| format!("{m}\n  {}", describe(name, data))),
+        check_truncation(rule, bytes, k, &full, &out.result).map_err(|m| format!("{m}\n  {}", describe(name, data))),
     )
 }
 
@@ -1642,23 +1502,11 @@ fn every_truncation_of_small_files() {
         let custom = write_ply_custom(&p, enc, &mut rng);
         let files = [
             ("cut/small.off", off_bytes, TruncRule::Text),
-            (
-                "cut/small.ply",
-                ply_bytes.clone(),
-                TruncRule::Binary {
-                    header_len: ply_header_end(&ply_bytes).unwrap(),
-                },
-            ),
+            ("cut/small.ply", ply_bytes.clone(), TruncRule::Binary { header_len: ply_header_end(&ply_bytes).unwrap() }),
             (
                 "cut/custom.ply",
                 custom.bytes,
-                if enc == Enc::Ascii {
-                    TruncRule::Text
-                } else {
-                    TruncRule::Binary {
-                        header_len: custom.header_len,
-                    }
-                },
+                if enc == Enc::Ascii { TruncRule::Text } else { TruncRule::Binary { header_len: custom.header_len } },
             ),
         ];
         for (name, bytes, rule) in files {
@@ -1678,16 +1526,12 @@ fn every_truncation_of_small_files() {
 #[test]
 fn huge_declared_counts_fail_fast_without_allocating() {
     fn binary_ply(header_tail: &str, payload: &[u8]) -> Vec<u8> {
-        let mut v =
-            format!("ply\nformat binary_little_endian 1.0\n{header_tail}end_header\n").into_bytes();
+        let mut v = format!("ply\nformat binary_little_endian 1.0\n{header_tail}end_header\n").into_bytes();
         v.extend_from_slice(payload);
         v
     }
     let xyz = "property float x\nproperty float y\nproperty float z\n";
-    let tri: Vec<u8> = [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
-        .iter()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
+    let tri: Vec<u8> = [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0].iter().flat_map(|v| v.to_le_bytes()).collect();
     let mut huge_list = tri.clone();
     huge_list.extend(u32::MAX.to_le_bytes());
     huge_list.extend([0u8; 12]);
@@ -1732,10 +1576,7 @@ fn huge_declared_counts_fail_fast_without_allocating() {
         assert_eq!(e.file, name);
         assert!(elapsed < Duration::from_secs(1), "{name}: took {elapsed:?}");
         // ply-rs-bw reserves at most 65536 list entries (256 KiB of i32).
-        assert!(
-            usage.largest < 1 << 20 && usage.peak < 2 << 20,
-            "{name}: allocated {usage:?} ({e})"
-        );
+        assert!(usage.largest < 1 << 20 && usage.peak < 2 << 20, "{name}: allocated {usage:?} ({e})");
     }
 }
 
@@ -1771,36 +1612,20 @@ fn fuzz_case(seed: u64, iter: u64) -> FuzzCase {
             (s.bytes.clone(), "valid file", Some(s))
         }
     };
-    let n = if sample.is_some() && rng.chance(0.1) {
-        0
-    } else {
-        1 + rng.small(6)
-    };
+    let n = if sample.is_some() && rng.chance(0.1) { 0 } else { 1 + rng.small(6) };
     let splice = valid_sample(*rng.pick(&Fmt::ALL), &mut rng, 6, 6).bytes;
     let mut kinds = Vec::new();
     for _ in 0..n {
         kinds.push(mutate(&mut rng, &mut bytes, &splice));
     }
-    let ext = if rng.chance(0.05) {
-        *rng.pick(&["off", "ply", "obj", "OFF", "Ply"])
-    } else {
-        fmt.ext()
-    };
+    let ext = if rng.chance(0.05) { *rng.pick(&["off", "ply", "obj", "OFF", "Ply"]) } else { fmt.ext() };
     let name = format!("fuzz/{iter}.{ext}");
     let (valid, truncated_from) = match (sample, &kinds[..], ext == fmt.ext()) {
         (Some(s), [], true) => (Some(s), None),
         (Some(s), [MutationKind::Truncate], true) if s.trunc.is_some() => (None, Some(s)),
         _ => (None, None),
     };
-    FuzzCase {
-        name,
-        bytes,
-        fmt,
-        origin,
-        mutations: n,
-        valid,
-        truncated_from,
-    }
+    FuzzCase { name, bytes, fmt, origin, mutations: n, valid, truncated_from }
 }
 
 fn fuzz_check(c: &FuzzCase) -> Result<Outcome, String> {
@@ -1868,21 +1693,15 @@ impl Watchdog {
                 std::process::exit(1);
             }
         });
-        Watchdog {
-            busy_since_ms,
-            iter,
-            origin,
-        }
+        Watchdog { busy_since_ms, iter, origin }
     }
     fn enter(&self, iter: u64) {
         use std::sync::atomic::Ordering;
         self.iter.store(iter, Ordering::SeqCst);
-        self.busy_since_ms
-            .store(self.origin.elapsed().as_millis() as u64, Ordering::SeqCst);
+        self.busy_since_ms.store(self.origin.elapsed().as_millis() as u64, Ordering::SeqCst);
     }
     fn leave(&self) {
-        self.busy_since_ms
-            .store(u64::MAX, std::sync::atomic::Ordering::SeqCst);
+        self.busy_since_ms.store(u64::MAX, std::sync::atomic::Ordering::SeqCst);
     }
 }
 
@@ -1913,13 +1732,7 @@ fn fuzz_for_a_while() {
         }
         let c = fuzz_case(seed, iter);
         if only.is_some() {
-            println!(
-                "{:?} input ({}, {} mutations):\n  {}",
-                c.fmt,
-                c.origin,
-                c.mutations,
-                describe(&c.name, &c.bytes)
-            );
+            println!("{:?} input ({}, {} mutations):\n  {}", c.fmt, c.origin, c.mutations, describe(&c.name, &c.bytes));
         }
         tried += 1;
         bytes_total += c.bytes.len() as u64;
@@ -1977,10 +1790,5 @@ fn fuzz_for_a_while() {
         "  {round_trips} unmutated valid files checked against their mesh, {truncations} truncations against the truncation rule"
     );
     println!("  slowest input: iteration {} ({:?})", slowest.1, slowest.0);
-    assert!(
-        failures.is_empty(),
-        "{} failing inputs (iterations {:?}), see above",
-        failures.len(),
-        failures
-    );
+    assert!(failures.is_empty(), "{} failing inputs (iterations {:?}), see above", failures.len(), failures);
 }

@@ -42,27 +42,15 @@ struct Case {
 }
 
 fn err(file: &'static str, input: impl AsRef<[u8]>, kind: K, line: Line) -> Case {
-    Case {
-        file,
-        input: input.as_ref().to_vec(),
-        want: Want::Err(kind, line),
-    }
+    Case { file, input: input.as_ref().to_vec(), want: Want::Err(kind, line) }
 }
 
 fn mesh(file: &'static str, input: impl AsRef<[u8]>, nv: usize, faces: &[[u32; 3]]) -> Case {
-    Case {
-        file,
-        input: input.as_ref().to_vec(),
-        want: Want::Mesh(nv, faces.to_vec()),
-    }
+    Case { file, input: input.as_ref().to_vec(), want: Want::Mesh(nv, faces.to_vec()) }
 }
 
 fn empty(file: &'static str, input: impl AsRef<[u8]>) -> Case {
-    Case {
-        file,
-        input: input.as_ref().to_vec(),
-        want: Want::CleanEmpty,
-    }
+    Case { file, input: input.as_ref().to_vec(), want: Want::CleanEmpty }
 }
 
 fn s(m: &str) -> String {
@@ -116,20 +104,14 @@ fn check(c: &Case) -> Result<(), String> {
                 Err(format!("{} (error: {shown})", problems.join("; ")))
             }
         }
-        (Want::Err(kind, _), Ok(m)) => Err(format!(
-            "parsed ({} vertices, faces {:?}), expected {kind:?}",
-            m.positions.len(),
-            m.faces
-        )),
+        (Want::Err(kind, _), Ok(m)) => {
+            Err(format!("parsed ({} vertices, faces {:?}), expected {kind:?}", m.positions.len(), m.faces))
+        }
         (Want::Mesh(nv, faces), Ok(m)) => {
             if m.positions.len() == *nv && &m.faces == faces {
                 Ok(())
             } else {
-                Err(format!(
-                    "parsed to {} vertices, faces {:?}; expected {nv}, {faces:?}",
-                    m.positions.len(),
-                    m.faces
-                ))
+                Err(format!("parsed to {} vertices, faces {:?}; expected {nv}, {faces:?}", m.positions.len(), m.faces))
             }
         }
         (Want::CleanEmpty, Ok(m)) => match clean(&m, c.file) {
@@ -141,11 +123,9 @@ fn check(c: &Case) -> Result<(), String> {
                 }
             }
             Err(e) => Err(format!("clean failed with {e:?}, expected Empty")),
-            Ok((c2, _)) => Err(format!(
-                "clean accepted it ({} vertices, {} faces)",
-                c2.positions.len(),
-                c2.faces.len()
-            )),
+            Ok((c2, _)) => {
+                Err(format!("clean accepted it ({} vertices, {} faces)", c2.positions.len(), c2.faces.len()))
+            }
         },
         (_, Err(e)) => Err(format!("failed: {e}")),
     }
@@ -155,20 +135,10 @@ fn run_table(cases: Vec<Case>) {
     let mut failures = Vec::new();
     for c in &cases {
         if let Err(m) = check(c) {
-            failures.push(format!(
-                "  {}: {m}\n    input: {:?}",
-                c.file,
-                String::from_utf8_lossy(&c.input)
-            ));
+            failures.push(format!("  {}: {m}\n    input: {:?}", c.file, String::from_utf8_lossy(&c.input)));
         }
     }
-    assert!(
-        failures.is_empty(),
-        "{} of {} cases failed:\n{}",
-        failures.len(),
-        cases.len(),
-        failures.join("\n")
-    );
+    assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), cases.len(), failures.join("\n"));
 }
 
 // ---------------------------------------------------------------------------
@@ -189,26 +159,17 @@ const OFF_SQUARE: &str = "0 0 0\n1 0 0\n1 1 0\n0 1 0\n";
 
 #[test]
 fn off_table() {
-    let nonfinite: Vec<Case> = [
-        "nan",
-        "-nan",
-        "NaN",
-        "inf",
-        "+inf",
-        "-infinity",
-        "1e400",
-        "-1e309",
-    ]
-    .iter()
-    .map(|t| {
-        err(
-            "bad/nonfinite.off",
-            off_tri_with_vertex2(&format!("0 1 {t}")),
-            K::NonFinite(s("vertex 2 coordinate")),
-            Line::At(5),
-        )
-    })
-    .collect();
+    let nonfinite: Vec<Case> = ["nan", "-nan", "NaN", "inf", "+inf", "-infinity", "1e400", "-1e309"]
+        .iter()
+        .map(|t| {
+            err(
+                "bad/nonfinite.off",
+                off_tri_with_vertex2(&format!("0 1 {t}")),
+                K::NonFinite(s("vertex 2 coordinate")),
+                Line::At(5),
+            )
+        })
+        .collect();
     let mut cases = vec![
         // Truncated files.
         err("bad/truncated.off", "", K::Truncated(s("no OFF header")), Line::No),
@@ -742,12 +703,7 @@ fn ply_ascii_table() {
 
 /// A little- or big-endian PLY: `vertices` as float x y z, `faces` as
 /// `list uchar int vertex_indices`; `patch` may change the payload.
-fn ply_bin(
-    big_endian: bool,
-    vertices: &[[f32; 3]],
-    faces: &[&[i32]],
-    patch: impl FnOnce(&mut Vec<u8>),
-) -> Vec<u8> {
+fn ply_bin(big_endian: bool, vertices: &[[f32; 3]], faces: &[&[i32]], patch: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
     let mut out = format!(
         "ply\nformat binary_{}_endian 1.0\nelement vertex {}\n{XYZ}element face {}\n{FACE_LIST}end_header\n",
         if big_endian { "big" } else { "little" },
@@ -758,21 +714,13 @@ fn ply_bin(
     let mut payload = Vec::new();
     for v in vertices {
         for c in v {
-            payload.extend(if big_endian {
-                c.to_be_bytes()
-            } else {
-                c.to_le_bytes()
-            });
+            payload.extend(if big_endian { c.to_be_bytes() } else { c.to_le_bytes() });
         }
     }
     for f in faces {
         payload.push(f.len() as u8);
         for i in *f {
-            payload.extend(if big_endian {
-                i.to_be_bytes()
-            } else {
-                i.to_le_bytes()
-            });
+            payload.extend(if big_endian { i.to_be_bytes() } else { i.to_le_bytes() });
         }
     }
     patch(&mut payload);
@@ -785,53 +733,24 @@ const TRI: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
 #[test]
 fn ply_binary_table() {
     let written = {
-        let m = Mesh::new(
-            TRI.iter()
-                .map(|v| glam::Vec3::from_array(*v).as_dvec3())
-                .collect(),
-            vec![[0, 1, 2]],
-        );
+        let m = Mesh::new(TRI.iter().map(|v| glam::Vec3::from_array(*v).as_dvec3()).collect(), vec![[0, 1, 2]]);
         let mut b = Vec::new();
         ply::write_ply(&m, Some(&m.vertex_normals()), &["a comment".into()], &mut b).unwrap();
         b
     };
-    let header_len = written
-        .windows(11)
-        .position(|w| w == b"end_header\n")
-        .unwrap()
-        + 11;
+    let header_len = written.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
     let cases = vec![
         // Truncated files: anywhere in the payload.
-        err(
-            "bad/truncated.ply",
-            &written[..written.len() - 1],
-            K::Truncated(s("element 'face'")),
-            Line::Any,
-        ),
-        err(
-            "bad/truncated.ply",
-            &written[..header_len + 30],
-            K::Truncated(s("element 'vertex'")),
-            Line::Any,
-        ),
-        err(
-            "bad/truncated.ply",
-            &written[..header_len],
-            K::Truncated(s("")),
-            Line::Any,
-        ),
+        err("bad/truncated.ply", &written[..written.len() - 1], K::Truncated(s("element 'face'")), Line::Any),
+        err("bad/truncated.ply", &written[..header_len + 30], K::Truncated(s("element 'vertex'")), Line::Any),
+        err("bad/truncated.ply", &written[..header_len], K::Truncated(s("")), Line::Any),
         err(
             "bad/truncated.ply",
             ply_bin(false, &TRI, &[&[0, 1, 2]], |p| p.truncate(p.len() - 4)),
             K::Truncated(s("")),
             Line::Any,
         ),
-        err(
-            "bad/truncated.ply",
-            ply_bin(false, &TRI, &[&[0, 1, 2]], |p| p[36] = 200),
-            K::Truncated(s("")),
-            Line::Any,
-        ),
+        err("bad/truncated.ply", ply_bin(false, &TRI, &[&[0, 1, 2]], |p| p[36] = 200), K::Truncated(s("")), Line::Any),
         // Declared counts far beyond the file.
         err(
             "bad/count.ply",
@@ -847,88 +766,43 @@ fn ply_binary_table() {
         err(
             "bad/index.ply",
             ply_bin(false, &TRI, &[&[0, 1, 3]], |_| {}),
-            K::IndexOutOfRange {
-                index: 3,
-                vertex_count: 3,
-            },
+            K::IndexOutOfRange { index: 3, vertex_count: 3 },
             Line::Any,
         ),
         err(
             "bad/index.ply",
             ply_bin(true, &TRI, &[&[0, -1, 2]], |_| {}),
-            K::IndexOutOfRange {
-                index: -1,
-                vertex_count: 3,
-            },
+            K::IndexOutOfRange { index: -1, vertex_count: 3 },
             Line::Any,
         ),
         // Non-finite coordinates.
         err(
             "bad/nonfinite.ply",
-            ply_bin(
-                false,
-                &[[0.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]],
-                &[&[0, 1, 2]],
-                |_| {},
-            ),
+            ply_bin(false, &[[0.0, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, 1.0, 0.0]], &[&[0, 1, 2]], |_| {}),
             K::NonFinite(s("vertex 1")),
             Line::Any,
         ),
         err(
             "bad/nonfinite.ply",
-            ply_bin(
-                true,
-                &[
-                    [0.0, 0.0, 0.0],
-                    [1.0, 0.0, 0.0],
-                    [0.0, f32::NEG_INFINITY, 0.0],
-                ],
-                &[&[0, 1, 2]],
-                |_| {},
-            ),
+            ply_bin(true, &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, f32::NEG_INFINITY, 0.0]], &[&[0, 1, 2]], |_| {}),
             K::NonFinite(s("vertex 2")),
             Line::Any,
         ),
         // Faces with fewer than 3 vertices.
-        err(
-            "bad/small_face.ply",
-            ply_bin(false, &TRI, &[&[0, 1, 2], &[0, 1]], |_| {}),
-            K::FaceTooSmall(2),
-            Line::Any,
-        ),
-        err(
-            "bad/small_face.ply",
-            ply_bin(false, &TRI, &[&[]], |_| {}),
-            K::FaceTooSmall(0),
-            Line::Any,
-        ),
+        err("bad/small_face.ply", ply_bin(false, &TRI, &[&[0, 1, 2], &[0, 1]], |_| {}), K::FaceTooSmall(2), Line::Any),
+        err("bad/small_face.ply", ply_bin(false, &TRI, &[&[]], |_| {}), K::FaceTooSmall(0), Line::Any),
         // Empty meshes.
         empty("bad/empty.ply", ply_bin(false, &[], &[], |_| {})),
         empty("bad/empty.ply", ply_bin(true, &TRI, &[], |_| {})),
         // Valid: our writer, both byte orders, polygons.
         mesh("ok/written.ply", &written, 3, &[[0, 1, 2]]),
-        mesh(
-            "ok/little.ply",
-            ply_bin(false, &TRI, &[&[0, 1, 2]], |_| {}),
-            3,
-            &[[0, 1, 2]],
-        ),
-        mesh(
-            "ok/big.ply",
-            ply_bin(true, &TRI, &[&[2, 1, 0]], |_| {}),
-            3,
-            &[[2, 1, 0]],
-        ),
+        mesh("ok/little.ply", ply_bin(false, &TRI, &[&[0, 1, 2]], |_| {}), 3, &[[0, 1, 2]]),
+        mesh("ok/big.ply", ply_bin(true, &TRI, &[&[2, 1, 0]], |_| {}), 3, &[[2, 1, 0]]),
         mesh(
             "ok/polygon.ply",
             ply_bin(
                 true,
-                &[
-                    [0.0, 0.0, 0.0],
-                    [1.0, 0.0, 0.0],
-                    [1.0, 1.0, 0.0],
-                    [0.0, 1.0, 0.0],
-                ],
+                &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
                 &[&[0, 1, 2, 3]],
                 |_| {},
             ),
@@ -940,10 +814,7 @@ fn ply_binary_table() {
 }
 
 fn replace_once(hay: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
-    let k = hay
-        .windows(from.len())
-        .position(|w| w == from)
-        .expect("pattern present");
+    let k = hay.windows(from.len()).position(|w| w == from).expect("pattern present");
     [&hay[..k], to, &hay[k + from.len()..]].concat()
 }
 
@@ -957,12 +828,7 @@ const OBJ_V3: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
 fn obj_table() {
     let cases = vec![
         // Truncated files (OBJ has no counts: only broken last lines show).
-        err(
-            "bad/truncated.obj",
-            format!("{OBJ_V3}f 1 2"),
-            K::FaceTooSmall(2),
-            Line::At(4),
-        ),
+        err("bad/truncated.obj", format!("{OBJ_V3}f 1 2"), K::FaceTooSmall(2), Line::At(4)),
         err(
             "bad/truncated.obj",
             "v 0 0 0\nv 1 0 0\nv 0 1",
@@ -976,43 +842,13 @@ fn obj_table() {
             K::CountMismatch(s("vertex 1 has 2 coordinates")),
             Line::At(2),
         ),
-        err(
-            "bad/count.obj",
-            format!("{OBJ_V3}f 1 2 x\n"),
-            K::BadNumber(s("face index 'x'")),
-            Line::At(4),
-        ),
+        err("bad/count.obj", format!("{OBJ_V3}f 1 2 x\n"), K::BadNumber(s("face index 'x'")), Line::At(4)),
         // Faces with fewer than 3 vertices: with the line.
-        err(
-            "bad/small_face.obj",
-            format!("{OBJ_V3}f 1 2 3\n\nf 3 1\n"),
-            K::FaceTooSmall(2),
-            Line::At(6),
-        ),
-        err(
-            "bad/small_face.obj",
-            format!("# one\n{OBJ_V3}f 1\n"),
-            K::FaceTooSmall(1),
-            Line::At(5),
-        ),
-        err(
-            "bad/small_face.obj",
-            format!("{OBJ_V3}f\n"),
-            K::FaceTooSmall(0),
-            Line::At(4),
-        ),
-        err(
-            "bad/small_face.obj",
-            format!("{OBJ_V3}f 1/1 2/1 # 3\n"),
-            K::FaceTooSmall(2),
-            Line::At(4),
-        ),
-        err(
-            "bad/small_face.obj",
-            format!("{OBJ_V3}f 1 2 3\r\nf 1 2\r\n"),
-            K::FaceTooSmall(2),
-            Line::At(5),
-        ),
+        err("bad/small_face.obj", format!("{OBJ_V3}f 1 2 3\n\nf 3 1\n"), K::FaceTooSmall(2), Line::At(6)),
+        err("bad/small_face.obj", format!("# one\n{OBJ_V3}f 1\n"), K::FaceTooSmall(1), Line::At(5)),
+        err("bad/small_face.obj", format!("{OBJ_V3}f\n"), K::FaceTooSmall(0), Line::At(4)),
+        err("bad/small_face.obj", format!("{OBJ_V3}f 1/1 2/1 # 3\n"), K::FaceTooSmall(2), Line::At(4)),
+        err("bad/small_face.obj", format!("{OBJ_V3}f 1 2 3\r\nf 1 2\r\n"), K::FaceTooSmall(2), Line::At(5)),
         // Indices out of range, with the line (1-based; negative = relative).
         err(
             "bad/index.obj",
@@ -1078,36 +914,21 @@ fn obj_table() {
         empty("bad/empty.obj", format!("{OBJ_V3}f 1 2 1\n")),
         empty("bad/not_a_mesh.obj", b"v 0 0 0\n\xff\xfe\x00binary\n".as_slice()),
         // Valid: comments, index forms, relative indices, groups, CRLF.
-        mesh(
-            "ok/comments.obj",
-            format!("# exported\n{OBJ_V3}# faces\nf 1 2 3\n"),
-            3,
-            &[[0, 1, 2]],
-        ),
+        mesh("ok/comments.obj", format!("# exported\n{OBJ_V3}# faces\nf 1 2 3\n"), 3, &[[0, 1, 2]]),
         mesh(
             "ok/forms.obj",
             format!("{OBJ_V3}vt 0 0\nvt 1 0\nvn 0 0 1\nf 1/1/1 2/2/1 3/1/1\nf 1//1 2//1 3//1\nf 1/2 2/1 3/2\n"),
             3,
             &[[0, 1, 2], [0, 1, 2], [0, 1, 2]],
         ),
-        mesh(
-            "ok/relative.obj",
-            format!("{OBJ_V3}f -3 -2 -1\n"),
-            3,
-            &[[0, 1, 2]],
-        ),
+        mesh("ok/relative.obj", format!("{OBJ_V3}f -3 -2 -1\n"), 3, &[[0, 1, 2]]),
         mesh(
             "ok/groups.obj",
             "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\ng a\nf 1 2 3\ng b\nusemtl none\nf 1 3 4\n",
             4,
             &[[0, 1, 2], [0, 2, 3]],
         ),
-        mesh(
-            "ok/crlf.obj",
-            format!("{OBJ_V3}f 1 2 3\n").replace('\n', "\r\n"),
-            3,
-            &[[0, 1, 2]],
-        ),
+        mesh("ok/crlf.obj", format!("{OBJ_V3}f 1 2 3\n").replace('\n', "\r\n"), 3, &[[0, 1, 2]]),
         // Polygons are fan-triangulated.
         mesh(
             "ok/polygon.obj",
@@ -1115,12 +936,7 @@ fn obj_table() {
             5,
             &[[0, 1, 2], [0, 2, 3], [0, 3, 4]],
         ),
-        mesh(
-            "ok/quad.obj",
-            "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n",
-            4,
-            &[[0, 1, 2], [0, 2, 3]],
-        ),
+        mesh("ok/quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n", 4, &[[0, 1, 2], [0, 2, 3]]),
     ];
     run_table(cases);
 }
@@ -1130,14 +946,7 @@ fn obj_table() {
 
 #[test]
 fn extension_table() {
-    let unknown = |file| {
-        err(
-            file,
-            OFF_TRI,
-            K::UnknownFormat(s("expected a .off, .obj or .ply file")),
-            Line::No,
-        )
-    };
+    let unknown = |file| err(file, OFF_TRI, K::UnknownFormat(s("expected a .off, .obj or .ply file")), Line::No);
     let cases = vec![
         unknown("bad/mesh.stl"),
         unknown("bad/mesh"),
@@ -1148,18 +957,8 @@ fn extension_table() {
         mesh("ok/MESH.OFF", OFF_TRI, 3, &[[0, 1, 2]]),
         mesh("ok/archive.zip/dir/mesh.Off", OFF_TRI, 3, &[[0, 1, 2]]),
         // The extension decides, not the content.
-        err(
-            "bad/off_named.ply",
-            OFF_TRI,
-            K::Format(s("Expected magic number 'ply'")),
-            Line::At(1),
-        ),
-        err(
-            "bad/ply_named.off",
-            PLY_HEADER,
-            K::BadHeader(s("expected 'OFF', found 'ply'")),
-            Line::At(1),
-        ),
+        err("bad/off_named.ply", OFF_TRI, K::Format(s("Expected magic number 'ply'")), Line::At(1)),
+        err("bad/ply_named.off", PLY_HEADER, K::BadHeader(s("expected 'OFF', found 'ply'")), Line::At(1)),
         empty("bad/off_named.obj", OFF_TRI),
     ];
     run_table(cases);
@@ -1184,11 +983,7 @@ fn missing_file_is_io_error() {
 
 #[test]
 fn obj_keeps_vertex_order_and_unused_vertices() {
-    let m = parse_mesh(
-        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nf 3 2 1\n",
-        "bug/order.obj",
-    )
-    .unwrap();
+    let m = parse_mesh(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 5 5 5\nf 3 2 1\n", "bug/order.obj").unwrap();
     assert_eq!(
         m.positions,
         vec![
@@ -1205,11 +1000,7 @@ fn obj_keeps_vertex_order_and_unused_vertices() {
 fn obj_polylines_are_not_faces() {
     let m = parse_mesh(format!("{OBJ_V3}l 1 2 3\n").as_bytes(), "bug/polyline.obj").unwrap();
     assert!(m.faces.is_empty(), "polyline read as faces {:?}", m.faces);
-    let m = parse_mesh(
-        format!("{OBJ_V3}f 1 2 3\nl 1 2\n").as_bytes(),
-        "bug/polyline.obj",
-    )
-    .unwrap();
+    let m = parse_mesh(format!("{OBJ_V3}f 1 2 3\nl 1 2\n").as_bytes(), "bug/polyline.obj").unwrap();
     assert_eq!(m.faces, vec![[0, 1, 2]]);
 }
 
@@ -1221,18 +1012,12 @@ fn binary_ply_with_a_repeated_property_is_rejected() {
         "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float x\nproperty float y\nproperty float z\nelement face 1\n{FACE_LIST}end_header\n"
     )
     .into_bytes();
-    for v in [
-        [0.0f32, 9.0, 0.0, 0.0],
-        [1.0, 9.0, 0.0, 0.0],
-        [0.0, 9.0, 1.0, 0.0],
-    ] {
+    for v in [[0.0f32, 9.0, 0.0, 0.0], [1.0, 9.0, 0.0, 0.0], [0.0, 9.0, 1.0, 0.0]] {
         for c in v {
             f.extend(c.to_le_bytes());
         }
     }
-    let face: Vec<u8> = std::iter::once(3u8)
-        .chain([0i32, 1, 2].iter().flat_map(|i| i.to_le_bytes()))
-        .collect();
+    let face: Vec<u8> = std::iter::once(3u8).chain([0i32, 1, 2].iter().flat_map(|i| i.to_le_bytes())).collect();
     f.extend(&face);
     f.extend([0u8; 3]);
     f.extend(&face);
@@ -1242,21 +1027,8 @@ fn binary_ply_with_a_repeated_property_is_rejected() {
 
 #[test]
 fn obj_index_out_of_range_is_reported_as_such() {
-    let e = parse_mesh(
-        format!("{OBJ_V3}f 1 2 3\nf 1 2 4\n").as_bytes(),
-        "bug/index.obj",
-    )
-    .unwrap_err();
-    assert!(
-        matches!(
-            e.kind,
-            K::IndexOutOfRange {
-                vertex_count: 3,
-                ..
-            }
-        ),
-        "{e:?}"
-    );
+    let e = parse_mesh(format!("{OBJ_V3}f 1 2 3\nf 1 2 4\n").as_bytes(), "bug/index.obj").unwrap_err();
+    assert!(matches!(e.kind, K::IndexOutOfRange { vertex_count: 3, .. }), "{e:?}");
     assert_eq!(e.line, Some(5), "{e}");
 }
 
@@ -1270,9 +1042,7 @@ fn clean_terminates_on_huge_coordinates() {
     std::thread::spawn(move || {
         let _ = tx.send(clean(&m, "bug/huge.off").map(|_| ()));
     });
-    let r = rx
-        .recv_timeout(std::time::Duration::from_secs(5))
-        .expect("clean did not return within 5 s");
+    let r = rx.recv_timeout(std::time::Duration::from_secs(5)).expect("clean did not return within 5 s");
     if let Err(e) = &r {
         assert_eq!(e.file, "bug/huge.off");
     }

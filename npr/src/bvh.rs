@@ -43,7 +43,8 @@ impl MeshBvh {
                 Triangle { v0: v3(a), v1: v3(b), v2: v3(c) }
             })
             .collect();
-        let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&tris, BvhBuildParams::medium_build(), &mut Default::default());
+        let bvh =
+            obvhs::bvh2::builder::build_bvh2_from_tris(&tris, BvhBuildParams::medium_build(), &mut Default::default());
         let faces: Vec<u32> = bvh.primitive_indices.clone();
         let tris = faces.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
         Self { bvh, tris, faces }
@@ -75,7 +76,14 @@ mod tests {
     #[test]
     fn hit_face_distance_and_barycentrics() {
         let m = Mesh::new(
-            vec![DVec3::new(0.0, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 1.0, 0.0), DVec3::new(0.0, 0.0, -1.0), DVec3::new(1.0, 0.0, -1.0), DVec3::new(0.0, 1.0, -1.0)],
+            vec![
+                DVec3::new(0.0, 0.0, 0.0),
+                DVec3::new(1.0, 0.0, 0.0),
+                DVec3::new(0.0, 1.0, 0.0),
+                DVec3::new(0.0, 0.0, -1.0),
+                DVec3::new(1.0, 0.0, -1.0),
+                DVec3::new(0.0, 1.0, -1.0),
+            ],
             vec![[0, 1, 2], [3, 4, 5]],
         );
         let bvh = MeshBvh::new(&m);

@@ -3,9 +3,9 @@
 //! stage that writes one WebDataset shard per object.
 
 pub mod bvh;
-pub mod raster;
+pub mod font;
 pub mod manifest;
+pub mod preview;
+pub mod raster;
 pub mod render;
 pub mod samples;
-pub mod preview;
-pub mod font;

@@ -20,7 +20,15 @@ use std::path::{Path, PathBuf};
 
 /// The tiles of a row, left to right, with their labels.
 pub const TILE_LABELS: [&str; 10] = [
-    "normal", "depth", "mask", "sil0 front", "sil1 back", "sil2 left", "sil3 right", "sil4 top", "sil5 bottom",
+    "normal",
+    "depth",
+    "mask",
+    "sil0 front",
+    "sil1 back",
+    "sil2 left",
+    "sil3 right",
+    "sil4 top",
+    "sil5 bottom",
     "sketch",
 ];
 /// Number of tiles in a row.
@@ -365,7 +373,9 @@ pub fn load_samples(shard: &Path, levels: &[u32], n: usize) -> Result<Vec<Decode
     let ids = raw
         .iter()
         .map(|r| {
-            let json = r.get("json").ok_or_else(|| anyhow!("{}: sample {}: no {}.json member", shard.display(), r.key, r.key))?;
+            let json = r
+                .get("json")
+                .ok_or_else(|| anyhow!("{}: sample {}: no {}.json member", shard.display(), r.key, r.key))?;
             let id: Id = serde_json::from_slice(json)
                 .map_err(|e| anyhow!("{}: sample {}: {}.json: {e}", shard.display(), r.key, r.key))?;
             Ok((id.level, id.view))

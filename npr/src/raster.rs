@@ -40,14 +40,22 @@ impl Projector {
 #[inline]
 fn ceil_i(x: f64) -> i64 {
     let c = x as i64;
-    if (c as f64) < x { c + 1 } else { c }
+    if (c as f64) < x {
+        c + 1
+    } else {
+        c
+    }
 }
 
 /// Largest integer <= x.
 #[inline]
 fn floor_i(x: f64) -> i64 {
     let c = x as i64;
-    if (c as f64) > x { c - 1 } else { c }
+    if (c as f64) > x {
+        c - 1
+    } else {
+        c
+    }
 }
 
 /// Which faces can be skipped when filling a silhouette.

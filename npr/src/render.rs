@@ -40,7 +40,14 @@ pub struct FrontImages {
 
 /// Casts the rays of `cam` at the object scaled by `scale` about the origin.
 /// `normals` are the per-vertex shading normals, interpolated by barycentrics.
-pub fn render_front(bvh: &MeshBvh, mesh: &Mesh, normals: &[DVec3], cam: &Camera, scale: f64, depth: &DepthMapping) -> FrontImages {
+pub fn render_front(
+    bvh: &MeshBvh,
+    mesh: &Mesh,
+    normals: &[DVec3],
+    cam: &Camera,
+    scale: f64,
+    depth: &DepthMapping,
+) -> FrontImages {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let frame = cam.frame();
     // The object is scaled by s: cast from eye / s in object space; a hit at
@@ -58,7 +65,10 @@ pub fn render_front(bvh: &MeshBvh, mesh: &Mesh, normals: &[DVec3], cam: &Camera,
                 let Some(hit) = bvh.closest_hit(origin, d, 0.0, f32::INFINITY) else { continue };
                 let f = mesh.faces[hit.face as usize];
                 let (b1, b2) = (hit.b1 as f64, hit.b2 as f64);
-                let n = (normals[f[0] as usize] * (1.0 - b1 - b2) + normals[f[1] as usize] * b1 + normals[f[2] as usize] * b2).normalize_or_zero();
+                let n = (normals[f[0] as usize] * (1.0 - b1 - b2)
+                    + normals[f[1] as usize] * b1
+                    + normals[f[2] as usize] * b2)
+                    .normalize_or_zero();
                 let n_cam = DVec3::new(n.dot(frame.right), n.dot(frame.up), -n.dot(frame.forward));
                 mask[j] = 255;
                 for k in 0..3 {
@@ -70,7 +80,11 @@ pub fn render_front(bvh: &MeshBvh, mesh: &Mesh, normals: &[DVec3], cam: &Camera,
             (mask, normal, dep)
         })
         .collect();
-    let mut out = FrontImages { mask: Vec::with_capacity(w * h), normal: Vec::with_capacity(3 * w * h), depth: Vec::with_capacity(w * h) };
+    let mut out = FrontImages {
+        mask: Vec::with_capacity(w * h),
+        normal: Vec::with_capacity(3 * w * h),
+        depth: Vec::with_capacity(w * h),
+    };
     for (m, n, d) in rows {
         out.mask.extend(m);
         out.normal.extend(n);

@@ -54,8 +54,8 @@ pub fn read_level(path: &Path) -> Result<(Mesh, Vec<glam::DVec3>, String)> {
     let bytes = std::fs::read(path).with_context(|| format!("{}", path.display()))?;
     let name = path.display().to_string();
     let mesh = rdsr_formats::ply::parse_ply(&bytes, &name)?;
-    let normals = rdsr_formats::ply::read_ply_normals(&bytes, &name)?
-        .ok_or_else(|| anyhow!("{name}: no vertex normals"))?;
+    let normals =
+        rdsr_formats::ply::read_ply_normals(&bytes, &name)?.ok_or_else(|| anyhow!("{name}: no vertex normals"))?;
     Ok((mesh, normals, sha256_hex(&bytes)))
 }
 
@@ -71,10 +71,9 @@ pub fn render_object(entry: &ObjectEntry, out: &Path) -> Result<PathBuf> {
         "z_min": depth.z_min, "z_max": depth.z_max, "background": 0,
     });
     let sketches: HashMap<String, Vec<u8>> = match read_shard(&sketches_path(out, &entry.object)) {
-        Ok(samples) => samples
-            .into_iter()
-            .filter_map(|s| s.get("sketch.png").map(|b| (s.key.clone(), b.to_vec())))
-            .collect(),
+        Ok(samples) => {
+            samples.into_iter().filter_map(|s| s.get("sketch.png").map(|b| (s.key.clone(), b.to_vec()))).collect()
+        }
         Err(_) if !sketches_path(out, &entry.object).exists() => HashMap::new(),
         Err(e) => return Err(anyhow!("{e}")),
     };

@@ -37,7 +37,14 @@ fn images(w: usize, h: usize, seed: usize, sketch: bool) -> Images {
 
 fn camera(w: u32, h: u32) -> CameraRecord {
     CameraRecord::new(
-        Camera { position: [0.0, 0.0, 3.0], target: [0.0; 3], up: [0.0, 1.0, 0.0], fov_y_deg: 30.0, width: w, height: h },
+        Camera {
+            position: [0.0, 0.0, 3.0],
+            target: [0.0; 3],
+            up: [0.0, 1.0, 0.0],
+            fov_y_deg: 30.0,
+            width: w,
+            height: h,
+        },
         1.8,
         4.2,
     )
@@ -66,7 +73,12 @@ fn meta(object: &str, split: &str, level: u32, view: usize, w: u32, h: u32, has_
         level_sha256: "0".repeat(64),
         normalisation: Normalisation { center: [0.0; 3], scale: 1.0 },
         pca: Pca { eigenvalues: [3.0, 2.0, 1.0], axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] },
-        source: Source { collection: "test".into(), path: "x.off".into(), sha256: "0".repeat(64), format: "off".into() },
+        source: Source {
+            collection: "test".into(),
+            path: "x.off".into(),
+            sha256: "0".repeat(64),
+            format: "off".into(),
+        },
         has_sketch,
         generator: Generator::new("test"),
     }
@@ -127,7 +139,11 @@ fn sheet_size_follows_the_layout() {
         assert_eq!((l.width, l.height), (w as usize, h as usize));
         assert_eq!(l.tile_origin(1, 9), (6 + 9 * (tw + 3), 6 + t + 8 + (t + 4 + t + 3 + th) + 9 + t + 4 + t + 3));
         // The margins are background.
-        assert!((0..w as usize).all(|x| px(&rgb, w as usize, x, 0) == BACKGROUND && px(&rgb, w as usize, x, h as usize - 1) == BACKGROUND));
+        assert!(
+            (0..w as usize)
+                .all(|x| px(&rgb, w as usize, x, 0) == BACKGROUND
+                    && px(&rgb, w as usize, x, h as usize - 1) == BACKGROUND)
+        );
     }
     // Mixed sizes: cells take the largest image.
     let small = decoded(dir.path(), "cat-b", &[(0, 0, true)], 20, 30);
@@ -188,14 +204,18 @@ fn tiles_hold_the_source_pixels() {
         // Row 2 has no sketch: its tile is the mark (fill, cross, words), not an image.
         let (tx, ty) = l.tile_origin(2, 9);
         let (tw, th) = (l.tile_w, l.tile_h);
-        let tile: Vec<[u8; 3]> = (ty..ty + th).flat_map(|y| (tx..tx + tw).map(move |x| (x, y))).map(|(x, y)| px(&rgb, sw, x, y)).collect();
+        let tile: Vec<[u8; 3]> =
+            (ty..ty + th).flat_map(|y| (tx..tx + tw).map(move |x| (x, y))).map(|(x, y)| px(&rgb, sw, x, y)).collect();
         let count = |c: [u8; 3]| tile.iter().filter(|&&p| p == c).count();
         assert!(count(NO_SKETCH_FILL) > tile.len() / 2, "scale {scale}");
         assert!(count(NO_SKETCH_MARK) > 2 * th, "the cross");
         assert!(count(NO_SKETCH_TEXT) > 20, "the words");
         assert_eq!(px(&rgb, sw, tx, ty), NO_SKETCH_MARK, "the cross reaches the corners");
         assert_eq!(px(&rgb, sw, tx + tw - 1, ty), NO_SKETCH_MARK);
-        assert_eq!(count(NO_SKETCH_FILL) + count(NO_SKETCH_MARK) + count(NO_SKETCH_TEXT) + count(BACKGROUND), tile.len());
+        assert_eq!(
+            count(NO_SKETCH_FILL) + count(NO_SKETCH_MARK) + count(NO_SKETCH_TEXT) + count(BACKGROUND),
+            tile.len()
+        );
     }
 }
 
@@ -224,7 +244,13 @@ fn labels_are_drawn_in_their_bands() {
         assert_eq!(band_of(&rgb, sw, hy, scale), band_with(&header_label(2), sw, hx, HEADER_COLOR, scale, inner));
         for (r, smp) in s.iter().enumerate() {
             let label = row_label(smp);
-            assert!(label.starts_with(&format!("chair-0042_l{}_v{}   split train   category chair   level {}", smp.meta.level, smp.meta.view, smp.meta.level)), "{label}");
+            assert!(
+                label.starts_with(&format!(
+                    "chair-0042_l{}_v{}   split train   category chair   level {}",
+                    smp.meta.level, smp.meta.view, smp.meta.level
+                )),
+                "{label}"
+            );
             let (kx, ky) = l.key_origin(r);
             let band = band_of(&rgb, sw, ky, scale);
             assert_eq!(band, band_with(&label, sw, kx, KEY_COLOR, scale, inner), "row {r} key line");
@@ -279,7 +305,10 @@ fn default_selection_spreads_levels_and_views() {
     let p = dir.path().join("cat-a.tar");
     std::fs::write(&p, shard_bytes("cat-a", "val", &full_grid(), 8, 8)).unwrap();
     let keys = |levels: &[u32], n| load_samples(&p, levels, n).unwrap().into_iter().map(|s| s.key).collect::<Vec<_>>();
-    assert_eq!(keys(&[0, 2], 6), ["cat-a_l0_v00", "cat-a_l0_v13", "cat-a_l0_v26", "cat-a_l2_v00", "cat-a_l2_v13", "cat-a_l2_v26"]);
+    assert_eq!(
+        keys(&[0, 2], 6),
+        ["cat-a_l0_v00", "cat-a_l0_v13", "cat-a_l0_v26", "cat-a_l2_v00", "cat-a_l2_v13", "cat-a_l2_v26"]
+    );
     assert_eq!(keys(&[0, 2], 1), ["cat-a_l0_v00"]);
     assert_eq!(keys(&[1], 2), ["cat-a_l1_v00", "cat-a_l1_v13"]);
     let e = load_samples(&p, &[4], 1).unwrap_err().to_string();
@@ -322,7 +351,11 @@ fn out_dir(dir: &Path) -> PathBuf {
 
 fn preview(args: &[&str]) -> (i32, String, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_rdsr-preview")).args(args).output().unwrap();
-    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
 }
 
 fn sheet_of(png: &Path) -> (u32, u32, Vec<u8>) {
@@ -348,12 +381,26 @@ fn binary_writes_the_library_sheet() {
     assert_eq!(std::fs::read(&o).unwrap(), std::fs::read(&o2).unwrap());
     // Several inputs, levels, samples and scale.
     let (code, _, stderr) = preview(&[
-        "dog-b", "cat-a", "--out-dir", od, "--out", o2.to_str().unwrap(), "--levels", "1", "--samples", "2", "--scale", "2",
+        "dog-b",
+        "cat-a",
+        "--out-dir",
+        od,
+        "--out",
+        o2.to_str().unwrap(),
+        "--levels",
+        "1",
+        "--samples",
+        "2",
+        "--scale",
+        "2",
     ]);
     assert_eq!(code, 0, "{stderr}");
     let mut s = load_samples(&out.join("shards/test/dog-b.tar"), &[1], 2).unwrap();
     s.extend(load_samples(&shard, &[1], 2).unwrap());
-    assert_eq!(s.iter().map(|s| s.key.as_str()).collect::<Vec<_>>(), ["dog-b_l1_v00", "dog-b_l1_v26", "cat-a_l1_v00", "cat-a_l1_v26"]);
+    assert_eq!(
+        s.iter().map(|s| s.key.as_str()).collect::<Vec<_>>(),
+        ["dog-b_l1_v00", "dog-b_l1_v26", "cat-a_l1_v00", "cat-a_l1_v26"]
+    );
     assert!(sheet_of(&o2) == contact_sheet(&s, &SheetOptions { scale: 2 }));
     // --all: one row per object, in manifest order.
     let (code, stdout, stderr) = preview(&["--all", "--out-dir", od, "--out", o2.to_str().unwrap()]);
@@ -363,7 +410,11 @@ fn binary_writes_the_library_sheet() {
     s.extend(load_samples(&out.join("shards/test/dog-b.tar"), &[0, 2], 1).unwrap());
     assert!(sheet_of(&o2) == contact_sheet(&s, &SheetOptions::default()));
     // No temporary files left beside the outputs.
-    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).filter(|n| n.to_string_lossy().starts_with('.')).collect();
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().starts_with('.'))
+        .collect();
     assert!(left.is_empty(), "{left:?}");
 }
 
@@ -382,10 +433,19 @@ fn binary_errors_are_clear() {
         assert!(!Path::new(png).exists(), "{args:?} wrote a sheet");
     };
     let e = ["rdsr-preview: error: "];
-    fails(&["cat-x", "--out-dir", od, "--out", png], &[e[0], "unknown object 'cat-x'", "manifest.json", "did you mean cat-a?"]);
-    fails(&["nope", "--out-dir", od, "--out", png], &[e[0], "unknown object 'nope'", "2 objects there, e.g. cat-a, dog-b"]);
+    fails(
+        &["cat-x", "--out-dir", od, "--out", png],
+        &[e[0], "unknown object 'cat-x'", "manifest.json", "did you mean cat-a?"],
+    );
+    fails(
+        &["nope", "--out-dir", od, "--out", png],
+        &[e[0], "unknown object 'nope'", "2 objects there, e.g. cat-a, dog-b"],
+    );
     let missing = dir.path().join("missing");
-    fails(&["cat-a", "--out-dir", missing.to_str().unwrap(), "--out", png], &[e[0], "manifest.json", "rdsr-render manifest"]);
+    fails(
+        &["cat-a", "--out-dir", missing.to_str().unwrap(), "--out", png],
+        &[e[0], "manifest.json", "rdsr-render manifest"],
+    );
     fails(&["--all", "--out-dir", missing.to_str().unwrap(), "--out", png], &[e[0], "manifest.json"]);
     // A truncated shard and a file that is not a tar at all.
     let shard = out.join("shards/train/cat-a.tar");

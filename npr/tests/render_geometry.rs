@@ -10,7 +10,14 @@ use rdsr_npr::raster::{silhouette, Culling};
 use rdsr_npr::render::{render_front, DepthMapping};
 
 fn camera(position: DVec3, up: DVec3) -> Camera {
-    Camera { position: position.to_array(), target: [0.0; 3], up: up.to_array(), fov_y_deg: 50.0, width: 128, height: 128 }
+    Camera {
+        position: position.to_array(),
+        target: [0.0; 3],
+        up: up.to_array(),
+        fov_y_deg: 50.0,
+        width: 128,
+        height: 128,
+    }
 }
 
 const DEPTH: DepthMapping = DepthMapping { z_min: 1.8, z_max: 4.2 };
@@ -63,13 +70,18 @@ fn sphere_normal_map_and_depth_are_analytic() {
             // Skip background and the 1-pixel rim, where the polygonal and
             // the analytic outline differ.
             let rim = (i == 0 || j == 0 || i == 127 || j == 127)
-                || [k - 129, k - 128, k - 127, k - 1, k + 1, k + 127, k + 128, k + 129].iter().any(|&q| img.mask[q] == 0);
+                || [k - 129, k - 128, k - 127, k - 1, k + 1, k + 127, k + 128, k + 129]
+                    .iter()
+                    .any(|&q| img.mask[q] == 0);
             if img.mask[k] == 0 || disc <= 0.0 || rim {
                 continue;
             }
             let p = f.eye + (-b - disc.sqrt()) * d;
             let nc = DVec3::new(p.dot(f.right), p.dot(f.up), -p.dot(f.forward));
-            let got = DVec3::new(img.normal[3 * k] as f64, img.normal[3 * k + 1] as f64, img.normal[3 * k + 2] as f64) / 255.0 * 2.0 - 1.0;
+            let got = DVec3::new(img.normal[3 * k] as f64, img.normal[3 * k + 1] as f64, img.normal[3 * k + 2] as f64)
+                / 255.0
+                * 2.0
+                - 1.0;
             let a = got.normalize().dot(nc).clamp(-1.0, 1.0).acos().to_degrees();
             worst = worst.max(a);
             sum += a;

@@ -55,7 +55,11 @@ impl VertexFaces {
 /// paper's default sigma_s).
 fn mean_adjacent_centroid_distance(pairs: &[(u32, u32)], centroids: &[DVec3]) -> f64 {
     let sum: f64 = pairs.iter().map(|&(i, j)| (centroids[i as usize] - centroids[j as usize]).length()).sum();
-    if pairs.is_empty() { 0.0 } else { sum / pairs.len() as f64 }
+    if pairs.is_empty() {
+        0.0
+    } else {
+        sum / pairs.len() as f64
+    }
 }
 
 /// Vertex-ring neighbourhood of every face (sorted, including the face),
@@ -230,13 +234,8 @@ impl<'a> BilateralFilter<'a> {
     pub fn run(&self, p: &BilateralParams) -> Mesh {
         let sigma_s = p.sigma_s_factor * self.mean_adjacent_distance;
         let inv2s2 = if sigma_s > 0.0 { 1.0 / (2.0 * sigma_s * sigma_s) } else { 0.0 };
-        let spatial: Vec<f64> = self
-            .area
-            .par_iter()
-            .zip(&self.dist2)
-            .with_min_len(4096)
-            .map(|(a, d2)| a * exp_neg(-d2 * inv2s2))
-            .collect();
+        let spatial: Vec<f64> =
+            self.area.par_iter().zip(&self.dist2).with_min_len(4096).map(|(a, d2)| a * exp_neg(-d2 * inv2s2)).collect();
         let mut current = self.mesh.clone();
         for _ in 0..p.outer_iterations {
             let normals = self.filter_normals(current.face_normals(), &spatial, p.sigma_r, p.normal_iterations);
@@ -269,7 +268,11 @@ impl<'a> BilateralFilter<'a> {
                         sum += spatial[k] * range[nb.pair[k] as usize] * normals[nb.faces[k] as usize];
                     }
                     let s = sum.normalize_or_zero();
-                    if s == DVec3::ZERO { ni } else { s }
+                    if s == DVec3::ZERO {
+                        ni
+                    } else {
+                        s
+                    }
                 })
                 .collect();
         }
@@ -322,7 +325,13 @@ mod tests {
     use super::*;
 
     fn params() -> BilateralParams {
-        BilateralParams { sigma_s_factor: 1.0, sigma_r: 0.35, outer_iterations: 2, normal_iterations: 4, vertex_iterations: 10 }
+        BilateralParams {
+            sigma_s_factor: 1.0,
+            sigma_r: 0.35,
+            outer_iterations: 2,
+            normal_iterations: 4,
+            vertex_iterations: 10,
+        }
     }
 
     /// A cube of `n x n` quads per side, each split in two triangles.

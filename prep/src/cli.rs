@@ -47,7 +47,12 @@ pub fn list(collection: &Path, out: &Path, cfg: &PrepConfig) -> Result<ObjectLis
             path: m.path.clone(),
         })
         .collect();
-    let list = ObjectList { schema_version: rdsr_formats::meta::SCHEMA_VERSION, collection: col.arg.clone(), objects, rejected };
+    let list = ObjectList {
+        schema_version: rdsr_formats::meta::SCHEMA_VERSION,
+        collection: col.arg.clone(),
+        objects,
+        rejected,
+    };
     write_if_changed(&ObjectList::path(out), &json_bytes(&list)?)?;
     write_if_changed(&split_path, &json_bytes(&split)?)?;
     let mut mk = String::from("# Written by `rdsr-prep list`; the object list of the collection for the Makefile.\n");
@@ -88,16 +93,23 @@ fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, bytes).map_err(Into::into)
 }
 
-
 /// Counts of closed, open, non-manifold, multi-component objects and the
 /// genus histogram over a set of topologies.
 fn topology_stats<'a>(ts: impl Iterator<Item = &'a rdsr_formats::topology::Topology>) -> serde_json::Value {
     let mut genus: BTreeMap<String, usize> = BTreeMap::new();
     let (mut closed, mut open, mut nonmanifold, mut multi) = (0, 0, 0, 0);
     for t in ts {
-        if t.closed { closed += 1 } else { open += 1 }
-        if !t.edge_manifold { nonmanifold += 1 }
-        if t.components > 1 { multi += 1 }
+        if t.closed {
+            closed += 1
+        } else {
+            open += 1
+        }
+        if !t.edge_manifold {
+            nonmanifold += 1
+        }
+        if t.components > 1 {
+            multi += 1
+        }
         let g = t.genus.map(|g| g.to_string()).unwrap_or_else(|| "undefined".into());
         *genus.entry(g).or_default() += 1;
     }
@@ -141,7 +153,8 @@ pub fn views_run(args: &RunArgs) -> Result<i32> {
     let cfg = PrepConfig::load_or_default(args.config.as_deref())?;
     let t = Instant::now();
     let list = ObjectList::read(&args.out).map_err(anyhow::Error::msg)?;
-    let outcomes = run_selected("views", args, &list, |o| views_object(o, &cfg, &args.out)).map_err(anyhow::Error::msg)?;
+    let outcomes =
+        run_selected("views", args, &list, |o| views_object(o, &cfg, &args.out)).map_err(anyhow::Error::msg)?;
     Ok(finish(&views_stage(&args.out), args, &list, &outcomes, t)?)
 }
 

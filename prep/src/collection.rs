@@ -40,9 +40,7 @@ pub struct Member {
 /// Lower-case id text: `[a-z0-9-]`, anything else becomes `-` (sample keys
 /// use `_` and `.` as separators, so ids must not contain them).
 pub fn sanitize(s: &str) -> String {
-    s.chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' })
-        .collect()
+    s.chars().map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' }).collect()
 }
 
 fn is_mesh(name: &str) -> bool {
@@ -126,8 +124,12 @@ impl Collection {
                         continue;
                     }
                     match princeton_id(name).and_then(|id| princeton::category(id).map(|c| (id, c))) {
-                        Some((id, c)) => found.push((princeton::object_id(id).unwrap(), c.to_string(), name.to_string())),
-                        None => reject(&mut rejected, name, "not a Princeton benchmark mesh (<id>.off, id 1-400)".into()),
+                        Some((id, c)) => {
+                            found.push((princeton::object_id(id).unwrap(), c.to_string(), name.to_string()))
+                        }
+                        None => {
+                            reject(&mut rejected, name, "not a Princeton benchmark mesh (<id>.off, id 1-400)".into())
+                        }
                     }
                 }
             }
@@ -154,9 +156,9 @@ impl Collection {
                     if line.trim().is_empty() || (i == 0 && line.starts_with("id\t")) {
                         continue;
                     }
-                    let (id, cat) = line.split_once('\t').ok_or_else(|| {
-                        anyhow!("{}:{}: expected 'id<TAB>category'", tsv_path.display(), i + 1)
-                    })?;
+                    let (id, cat) = line
+                        .split_once('\t')
+                        .ok_or_else(|| anyhow!("{}:{}: expected 'id<TAB>category'", tsv_path.display(), i + 1))?;
                     table.insert(id.trim().to_string(), cat.trim().to_string());
                 }
                 for f in files_sorted(&self.root)? {
@@ -166,7 +168,9 @@ impl Collection {
                     }
                     let stem = f.file_stem().unwrap().to_string_lossy().into_owned();
                     match table.get(&stem) {
-                        Some(cat) => found.push((format!("{}-{}", sanitize(cat), sanitize(&stem)), sanitize(cat), name)),
+                        Some(cat) => {
+                            found.push((format!("{}-{}", sanitize(cat), sanitize(&stem)), sanitize(cat), name))
+                        }
                         None => reject(&mut rejected, &name, format!("'{stem}' is not listed in categories.tsv")),
                     }
                 }
@@ -176,7 +180,11 @@ impl Collection {
                     if !d.is_dir() {
                         let name = rel(&self.root, &d);
                         if is_mesh(&name) {
-                            reject(&mut rejected, &name, "mesh outside a category folder (and no categories.tsv)".into());
+                            reject(
+                                &mut rejected,
+                                &name,
+                                "mesh outside a category folder (and no categories.tsv)".into(),
+                            );
                         }
                         continue;
                     }
@@ -289,6 +297,9 @@ mod tests {
         let c = Collection::open(d.path()).unwrap();
         assert_eq!(c.layout, Layout::PrincetonFolder);
         let (m, _) = c.members().unwrap();
-        assert_eq!(m[0], Member { object: "fourleg-0381".into(), category: "fourleg".into(), path: "data/off/381.off".into() });
+        assert_eq!(
+            m[0],
+            Member { object: "fourleg-0381".into(), category: "fourleg".into(), path: "data/off/381.off".into() }
+        );
     }
 }

@@ -27,7 +27,12 @@ mod tests {
     #[test]
     fn unit_sphere_and_centred() {
         let m = Mesh::new(
-            vec![DVec3::new(1.0, 1.0, 1.0), DVec3::new(3.0, 1.0, 1.0), DVec3::new(1.0, 5.0, 1.0), DVec3::new(1.0, 1.0, 3.0)],
+            vec![
+                DVec3::new(1.0, 1.0, 1.0),
+                DVec3::new(3.0, 1.0, 1.0),
+                DVec3::new(1.0, 5.0, 1.0),
+                DVec3::new(1.0, 1.0, 3.0),
+            ],
             vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
         );
         let (n, _) = normalise(&m);

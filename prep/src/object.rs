@@ -71,7 +71,13 @@ pub fn prep_is_current(out: &Path, entry: &ObjectEntry, source_sha: &str, config
 /// Prepares one object. With `force` false an object whose outputs are
 /// current (same source hash, config hash, generator and split) is left
 /// alone and only its `meta.json` is touched, so make sees it as up to date.
-pub fn prep_object(col: &Collection, entry: &ObjectEntry, cfg: &PrepConfig, out: &Path, force: bool) -> Result<(), String> {
+pub fn prep_object(
+    col: &Collection,
+    entry: &ObjectEntry,
+    cfg: &PrepConfig,
+    out: &Path,
+    force: bool,
+) -> Result<(), String> {
     let bytes = col.read(&entry.path).map_err(|e| format!("{e:#}"))?;
     let source_sha = sha256_hex(&bytes);
     let section = cfg.prep_section();
@@ -94,7 +100,8 @@ pub fn prep_object(col: &Collection, entry: &ObjectEntry, cfg: &PrepConfig, out:
         (topo.boundary_edges, "boundary edges (open mesh)"),
         (topo.inconsistently_oriented_edges, "inconsistently oriented edges"),
     ];
-    let mut warnings: Vec<String> = counted.iter().filter(|(n, _)| *n > 0).map(|(n, what)| format!("{n} {what}")).collect();
+    let mut warnings: Vec<String> =
+        counted.iter().filter(|(n, _)| *n > 0).map(|(n, what)| format!("{n} {what}")).collect();
     if topo.components > 1 {
         warnings.push(format!("{} connected components", topo.components));
     }

@@ -20,7 +20,11 @@ pub fn surface_covariance(mesh: &Mesh) -> DMat3 {
         c += (outer(a, a) + outer(b, b) + outer(d, d) + outer(s, s)) * (w / 12.0);
         area += w;
     }
-    if area > 0.0 { c * (1.0 / area) } else { c }
+    if area > 0.0 {
+        c * (1.0 / area)
+    } else {
+        c
+    }
 }
 
 /// Eigen-decomposition of the covariance, largest eigenvalue first, each
@@ -69,7 +73,10 @@ mod tests {
 
     #[test]
     fn covariance_of_a_single_triangle_matches_sampling() {
-        let m = Mesh::new(vec![DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 2.0, 0.0), DVec3::new(0.0, 0.0, 3.0)], vec![[0, 1, 2]]);
+        let m = Mesh::new(
+            vec![DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 2.0, 0.0), DVec3::new(0.0, 0.0, 3.0)],
+            vec![[0, 1, 2]],
+        );
         let c = surface_covariance(&m);
         // Midpoint-rule sampling on a fine barycentric grid.
         let n = 400;

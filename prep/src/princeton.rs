@@ -4,8 +4,26 @@
 /// Categories in id order: ids `20k+1 ..= 20k+20` belong to `CATEGORIES[k]`.
 /// Spring (261-280) is not distributed with the benchmark.
 pub const CATEGORIES: [&str; 20] = [
-    "human", "cup", "glasses", "airplane", "ant", "chair", "octopus", "table", "teddy", "hand",
-    "plier", "fish", "bird", "spring", "armadillo", "bust", "mech", "bearing", "vase", "fourleg",
+    "human",
+    "cup",
+    "glasses",
+    "airplane",
+    "ant",
+    "chair",
+    "octopus",
+    "table",
+    "teddy",
+    "hand",
+    "plier",
+    "fish",
+    "bird",
+    "spring",
+    "armadillo",
+    "bust",
+    "mech",
+    "bearing",
+    "vase",
+    "fourleg",
 ];
 
 /// Category of a benchmark id (1..=400).

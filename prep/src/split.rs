@@ -28,7 +28,11 @@ pub struct SplitFile {
 pub fn quotas(n: usize, cfg: &SplitConfig) -> [usize; 3] {
     let at_least = |f: f64| {
         let q = (f * n as f64).round() as usize;
-        if n >= 3 && f > 0.0 { q.max(1) } else { q }
+        if n >= 3 && f > 0.0 {
+            q.max(1)
+        } else {
+            q
+        }
     };
     let val = at_least(cfg.val);
     let test = at_least(cfg.test).min(n - val.min(n));
@@ -60,9 +64,7 @@ pub fn assign(objects: &[(String, String)], cfg: &SplitConfig, previous: &SplitF
         objs.sort_by_key(|o| (seeded_u64(cfg.seed, o), o.to_string()));
         for o in objs {
             // Largest deficit relative to the quota; ties go to train, val, test.
-            let k = (0..3)
-                .max_by_key(|&k| (q[k] as i64 - counts[k] as i64, -(k as i64)))
-                .unwrap();
+            let k = (0..3).max_by_key(|&k| (q[k] as i64 - counts[k] as i64, -(k as i64))).unwrap();
             counts[k] += 1;
             assignments.insert(o.to_string(), SPLITS[k].to_string());
         }

@@ -24,11 +24,8 @@ pub fn fibonacci_sphere(n: usize) -> Vec<DVec3> {
 
 /// The `k` lattice directions with the smallest acos(|p . a_min|), ties by index.
 pub fn select_viewpoints(lattice: &[DVec3], a_min: DVec3, k: usize) -> Vec<Viewpoint> {
-    let mut scored: Vec<(f64, usize)> = lattice
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (p.dot(a_min).abs().min(1.0).acos(), i))
-        .collect();
+    let mut scored: Vec<(f64, usize)> =
+        lattice.iter().enumerate().map(|(i, p)| (p.dot(a_min).abs().min(1.0).acos(), i)).collect();
     scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     scored
         .into_iter()
@@ -46,7 +43,11 @@ pub fn select_viewpoints(lattice: &[DVec3], a_min: DVec3, k: usize) -> Vec<Viewp
 pub fn base_up(p: DVec3, a_max: DVec3, a_mid: DVec3) -> DVec3 {
     let proj = |a: DVec3| a - a.dot(p) * p;
     let u = proj(a_max);
-    if u.length() > 1e-6 { u.normalize() } else { proj(a_mid).normalize() }
+    if u.length() > 1e-6 {
+        u.normalize()
+    } else {
+        proj(a_mid).normalize()
+    }
 }
 
 /// `u` rotated by `quarter_turns x 90` degrees about the unit axis `p` (u ⟂ p),
@@ -148,7 +149,8 @@ pub(crate) mod tests {
         let (vps, views) = views(&pca, &cfg());
         // The chosen viewpoints are the 3 lattice points closest to the short axis.
         let lattice = fibonacci_sphere(50);
-        let mut angles: Vec<(f64, usize)> = lattice.iter().enumerate().map(|(i, p)| (p.dot(short).abs().acos(), i)).collect();
+        let mut angles: Vec<(f64, usize)> =
+            lattice.iter().enumerate().map(|(i, p)| (p.dot(short).abs().acos(), i)).collect();
         angles.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
         let want: Vec<usize> = angles[..3].iter().map(|a| a.1).collect();
         assert_eq!(vps.iter().map(|v| v.lattice_index).collect::<Vec<_>>(), want);

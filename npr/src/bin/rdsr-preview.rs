@@ -5,7 +5,9 @@
 
 use anyhow::{bail, Result};
 use clap::Parser;
-use rdsr_npr::preview::{contact_sheet, encode_sheet, is_shard_path, load_samples, object_shard, read_manifest, SheetLayout, SheetOptions};
+use rdsr_npr::preview::{
+    contact_sheet, encode_sheet, is_shard_path, load_samples, object_shard, read_manifest, SheetLayout, SheetOptions,
+};
 use std::path::PathBuf;
 
 /// Largest sheet drawn, in RGB bytes held in memory: 2 GiB, about 3,000

@@ -3,7 +3,7 @@
 //! stage made them), as one WebDataset shard; then the collection manifest.
 
 use clap::{Parser, Subcommand};
-use rdsr_formats::stage::{finish, run_selected, ObjectList, RunArgs, StageDef, summary_from_disk, SummaryArgs};
+use rdsr_formats::stage::{finish, run_selected, summary_from_disk, ObjectList, RunArgs, StageDef, SummaryArgs};
 use rdsr_npr::samples::{render_object, shard_path};
 use rdsr_prep::config::PrepConfig;
 use std::path::PathBuf;

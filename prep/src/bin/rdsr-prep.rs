@@ -61,7 +61,12 @@ fn run() -> anyhow::Result<i32> {
         Cmd::List { collection, out, config } => {
             let cfg = PrepConfig::load_or_default(config.as_deref())?;
             let l = cli::list(&collection, &out, &cfg)?;
-            println!("listed {} objects ({} rejected) -> {}", l.objects.len(), l.rejected.len(), out.join("objects.json").display());
+            println!(
+                "listed {} objects ({} rejected) -> {}",
+                l.objects.len(),
+                l.rejected.len(),
+                out.join("objects.json").display()
+            );
             Ok(0)
         }
         Cmd::Run { collection, args } => cli::prep_run(&collection, &args),
