@@ -55,3 +55,17 @@ def git_revision(root):
         return rev + (f"-dirty ({len(dirty.splitlines())} paths changed)" if dirty else "")
     except (OSError, subprocess.CalledProcessError) as e:
         return f"unknown ({e})"
+
+
+def cpu_and_memory():
+    """The CPU model and total memory of this machine, as text."""
+    cpu = "unknown"
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            cpu = line.split(":", 1)[1].strip()
+            break
+    mem = "unknown"
+    for line in Path("/proc/meminfo").read_text().splitlines():
+        if line.startswith("MemTotal"):
+            mem = f"{int(line.split()[1]) / 1024 / 1024:.1f} GiB"
+    return cpu, mem

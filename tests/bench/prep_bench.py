@@ -30,7 +30,7 @@ import zipfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import TIME, git_revision, load, tail, timed  # noqa: E402
+from benchlib import TIME, cpu_and_memory, git_revision, load, tail, timed  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 
@@ -88,15 +88,7 @@ def check_inputs():
 
 
 def machine():
-    cpu = "unknown"
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    mem = "unknown"
-    for line in Path("/proc/meminfo").read_text().splitlines():
-        if line.startswith("MemTotal"):
-            mem = f"{int(line.split()[1]) / 1024 / 1024:.1f} GiB"
+    cpu, mem = cpu_and_memory()
     version = subprocess.run([str(BIN / "rdsr-prep"), "--version"], capture_output=True, text=True).stdout.strip()
     return {
         "date": datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z"),

@@ -31,7 +31,7 @@ import traceback
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import TIME, git_revision, load, tail, timed  # noqa: E402
+from benchlib import TIME, cpu_and_memory, git_revision, load, tail, timed  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 
@@ -62,15 +62,7 @@ def log(msg):
 
 
 def machine(bins):
-    cpu = "unknown"
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    mem = "unknown"
-    for line in Path("/proc/meminfo").read_text().splitlines():
-        if line.startswith("MemTotal"):
-            mem = f"{int(line.split()[1]) / 1024 / 1024:.1f} GiB"
+    cpu, mem = cpu_and_memory()
     render = bins / "rdsr-render"
     version = subprocess.run([str(render), "--version"], capture_output=True, text=True).stdout.strip()
     sha = hashlib.sha256(render.read_bytes()).hexdigest()[:16]
