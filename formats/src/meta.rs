@@ -144,17 +144,11 @@ pub struct SampleMeta {
     pub category: String,
     pub split: String,
     pub level: u32,
-    /// `(viewpoint * 4 + up) * 3 + scale_index`.
-    pub view: usize,
-    pub viewpoint: usize,
-    pub up: usize,
-    pub scale_index: usize,
-    /// The level mesh is scaled by this about the origin before rendering.
-    pub object_scale: f64,
-    pub model_to_world: [[f64; 4]; 4],
-    pub front: CameraRecord,
-    /// sil0..sil5: front, back, left, right, top, bottom.
-    pub silhouettes: Vec<CameraRecord>,
+    /// The front view and its six silhouette cameras, as in `views/<object>.json`
+    /// (flattened: `view`, `viewpoint`, `up`, `scale_index`, `object_scale`,
+    /// `model_to_world`, `front`, `silhouettes`).
+    #[serde(flatten)]
+    pub view: View,
     /// How `depth.png` encodes camera-space depth along -z.
     pub depth: serde_json::Value,
     /// How `normal.png` encodes the camera-space shading normal.

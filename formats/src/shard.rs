@@ -251,7 +251,7 @@ impl RawSample {
         let member = |ext: &str| self.get(ext).ok_or_else(|| err(format!("missing member {}.{ext}", self.key)));
         let meta: crate::meta::SampleMeta =
             serde_json::from_slice(member("json")?).map_err(|e| err(format!("{}.json: {e}", self.key)))?;
-        let (w, h) = (meta.front.camera.width, meta.front.camera.height);
+        let (w, h) = (meta.view.front.camera.width, meta.view.front.camera.height);
         let image = |ext: &str, layout: Layout| -> Result<crate::png::Decoded, ShardError> {
             let d = decode(member(ext)?, layout).map_err(|e| err(format!("{}.{ext}: {e}", self.key)))?;
             if (d.width, d.height) != (w, h) {

@@ -155,7 +155,7 @@ pub fn row_label(s: &DecodedSample) -> String {
     let m = &s.meta;
     format!(
         "{}   split {}   category {}   level {}   view {:02} (viewpoint {} up {} zoom {})",
-        s.key, m.split, m.category, m.level, m.view, m.viewpoint, m.up, m.scale_index
+        s.key, m.split, m.category, m.level, m.view.view, m.view.viewpoint, m.view.up, m.view.scale_index
     )
 }
 

@@ -3,7 +3,9 @@
 //! binary (object ids through the manifest, shard paths, `--all`, errors).
 
 use rdsr_formats::camera::{Camera, CameraRecord};
-use rdsr_formats::meta::{Generator, Manifest, ManifestShard, Normalisation, Pca, SampleMeta, Source, SCHEMA_VERSION};
+use rdsr_formats::meta::{
+    Generator, Manifest, ManifestShard, Normalisation, Pca, SampleMeta, Source, View, SCHEMA_VERSION,
+};
 use rdsr_formats::png::{decode, encode_l16, encode_l8, encode_rgb8, Layout};
 use rdsr_formats::shard::{read_shard, DecodedSample, ShardWriter};
 use rdsr_npr::font::{draw_text, text_height};
@@ -59,14 +61,16 @@ fn meta(object: &str, split: &str, level: u32, view: usize, w: u32, h: u32, has_
         category: object.split('-').next().unwrap().into(),
         split: split.into(),
         level,
-        view,
-        viewpoint: view / 12,
-        up: view / 3 % 4,
-        scale_index: view % 3,
-        object_scale: 1.0,
-        model_to_world: eye,
-        front: camera(w, h),
-        silhouettes: (0..6).map(|_| camera(w, h)).collect(),
+        view: View {
+            view,
+            viewpoint: view / 12,
+            up: view / 3 % 4,
+            scale_index: view % 3,
+            object_scale: 1.0,
+            model_to_world: eye,
+            front: camera(w, h),
+            silhouettes: (0..6).map(|_| camera(w, h)).collect(),
+        },
         depth: serde_json::json!({"z_min": 1.8, "z_max": 4.2, "background": 0}),
         normal_encoding: "test".into(),
         level_mesh: format!("prep/{object}/level{level}.ply"),
@@ -247,7 +251,7 @@ fn labels_are_drawn_in_their_bands() {
             assert!(
                 label.starts_with(&format!(
                     "chair-0042_l{}_v{}   split train   category chair   level {}",
-                    smp.meta.level, smp.meta.view, smp.meta.level
+                    smp.meta.level, smp.meta.view.view, smp.meta.level
                 )),
                 "{label}"
             );
