@@ -2,7 +2,7 @@
 //! centre (DESIGN.md section 3): mask, camera-space shading-normal map and
 //! 16-bit depth.
 
-use crate::bvh::MeshBvh;
+use crate::bvh::{Hit, MeshBvh};
 use glam::DVec3;
 use rayon::prelude::*;
 use rdsr_formats::{Camera, Mesh};
@@ -38,6 +38,24 @@ pub struct FrontImages {
     pub depth: Vec<u16>,
 }
 
+/// The closest hit (face, distance, barycentrics) through every pixel
+/// centre of `cam`, row-major, for the object scaled by `scale` about the
+/// origin; `t` is in the object's own units (times `scale` for world
+/// units, kept apart so no precision is lost). This is the visibility buffer
+/// the trainer needs for a predicted mesh (face ids and barycentrics).
+pub fn hit_buffer(bvh: &MeshBvh, cam: &Camera, scale: f64) -> Vec<Option<Hit>> {
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let rays = rdsr_formats::camera::PixelRays::new(cam);
+    // The object is scaled by s: cast from eye / s in object space; a hit at
+    // t there is at s t in world space along the same direction.
+    let origin = cam.frame().eye / scale;
+    (0..w * h)
+        .into_par_iter()
+        .with_min_len(w)
+        .map(|k| bvh.closest_hit(origin, rays.world(k / w, k % w), 0.0, f32::INFINITY))
+        .collect()
+}
+
 /// Casts the rays of `cam` at the object scaled by `scale` about the origin.
 /// `normals` are the per-vertex shading normals, interpolated by barycentrics.
 pub fn render_front(
@@ -50,45 +68,22 @@ pub fn render_front(
 ) -> FrontImages {
     let (w, h) = (cam.width as usize, cam.height as usize);
     let frame = cam.frame();
-    // The object is scaled by s: cast from eye / s in object space; a hit at
-    // t there is at s t in world space along the same direction.
-    let origin = frame.eye / scale;
     let rays = rdsr_formats::camera::PixelRays::new(cam);
-    let rows: Vec<(Vec<u8>, Vec<u8>, Vec<u16>)> = (0..h)
-        .into_par_iter()
-        .map(|i| {
-            let mut mask = vec![0u8; w];
-            let mut normal = vec![0u8; 3 * w];
-            let mut dep = vec![0u16; w];
-            for j in 0..w {
-                let d = rays.world(i, j);
-                let Some(hit) = bvh.closest_hit(origin, d, 0.0, f32::INFINITY) else { continue };
-                let f = mesh.faces[hit.face as usize];
-                let (b1, b2) = (hit.b1 as f64, hit.b2 as f64);
-                let n = (normals[f[0] as usize] * (1.0 - b1 - b2)
-                    + normals[f[1] as usize] * b1
-                    + normals[f[2] as usize] * b2)
-                    .normalize_or_zero();
-                let n_cam = DVec3::new(n.dot(frame.right), n.dot(frame.up), -n.dot(frame.forward));
-                mask[j] = 255;
-                for k in 0..3 {
-                    normal[3 * j + k] = ((n_cam[k] + 1.0) * 0.5 * 255.0).round().clamp(0.0, 255.0) as u8;
-                }
-                let z = (hit.t as f64 * scale) * d.dot(frame.forward);
-                dep[j] = depth.encode(z);
-            }
-            (mask, normal, dep)
-        })
-        .collect();
-    let mut out = FrontImages {
-        mask: Vec::with_capacity(w * h),
-        normal: Vec::with_capacity(3 * w * h),
-        depth: Vec::with_capacity(w * h),
-    };
-    for (m, n, d) in rows {
-        out.mask.extend(m);
-        out.normal.extend(n);
-        out.depth.extend(d);
+    let hits = hit_buffer(bvh, cam, scale);
+    let mut out = FrontImages { mask: vec![0; w * h], normal: vec![0; 3 * w * h], depth: vec![0; w * h] };
+    for (k, hit) in hits.iter().enumerate() {
+        let Some(hit) = hit else { continue };
+        let f = mesh.faces[hit.face as usize];
+        let (b1, b2) = (hit.b1 as f64, hit.b2 as f64);
+        let n = (normals[f[0] as usize] * (1.0 - b1 - b2) + normals[f[1] as usize] * b1 + normals[f[2] as usize] * b2)
+            .normalize_or_zero();
+        let n_cam = DVec3::new(n.dot(frame.right), n.dot(frame.up), -n.dot(frame.forward));
+        out.mask[k] = 255;
+        for c in 0..3 {
+            out.normal[3 * k + c] = ((n_cam[c] + 1.0) * 0.5 * 255.0).round().clamp(0.0, 255.0) as u8;
+        }
+        let z = hit.t as f64 * scale * rays.world(k / w, k % w).dot(frame.forward);
+        out.depth[k] = depth.encode(z);
     }
     out
 }

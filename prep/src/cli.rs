@@ -6,7 +6,7 @@ use crate::config::PrepConfig;
 use crate::object::{meta_path, prep_object, read_meta, views_object, views_path};
 use crate::split::{assign, SplitFile};
 use anyhow::{bail, Context, Result};
-use rdsr_formats::atomic::{write_atomic, write_json_atomic};
+use rdsr_formats::atomic::write_atomic;
 use rdsr_formats::stage::{finish, run_selected, ObjectEntry, ObjectList, RunArgs, StageDef};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -178,10 +178,6 @@ pub fn views_stage(out: &Path) -> StageDef<'_> {
     }
 }
 
-/// Writes `value` as JSON to `path` (re-exported for the binaries).
-pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    write_json_atomic(path, value).map_err(Into::into)
-}
 
 /// `rdsr-prep smooth`: one mesh file through a smoothing level (cleaned,
 /// not normalised), written by extension; returns the median filter time.
