@@ -67,6 +67,26 @@ impl MeshBvh {
         let ray = Ray::new(v3(origin), v3(dir), tmin, tmax);
         !self.bvh.ray_traverse_miss(ray, |r, id| self.tris[id].intersect(r))
     }
+
+    /// [`Self::occluded`], with the faces for which `ignore` is true left out
+    /// (a line point's own neighbourhood, which must not hide it).
+    pub fn occluded_ignoring(
+        &self,
+        origin: DVec3,
+        dir: DVec3,
+        tmin: f32,
+        tmax: f32,
+        ignore: impl Fn(u32) -> bool,
+    ) -> bool {
+        let ray = Ray::new(v3(origin), v3(dir), tmin, tmax);
+        !self.bvh.ray_traverse_miss(ray, |r, id| {
+            if ignore(self.faces[id]) {
+                f32::INFINITY
+            } else {
+                self.tris[id].intersect(r)
+            }
+        })
+    }
 }
 
 #[cfg(test)]
@@ -99,5 +119,7 @@ mod tests {
         assert!(bvh.closest_hit(DVec3::new(2.0, 2.0, 2.0), -DVec3::Z, 0.0, f32::INFINITY).is_none());
         assert!(bvh.occluded(o, -DVec3::Z, 0.0, 10.0));
         assert!(!bvh.occluded(o, -DVec3::Z, 0.0, 1.5));
+        assert!(bvh.occluded_ignoring(o, -DVec3::Z, 0.0, 10.0, |f| f == 0));
+        assert!(!bvh.occluded_ignoring(o, -DVec3::Z, 0.0, 10.0, |_| true));
     }
 }

@@ -1,0 +1,120 @@
+//! `rdsr-npr`: suggestive-contour sketches. `run` draws every level and
+//! front view of the prepared objects (OUT/sketches/<object>.tar, which
+//! `rdsr-render` puts into the shards); `draw` draws any mesh file seen by a
+//! camera JSON; `curvature` writes a mesh's per-vertex curvature.
+
+use clap::{Parser, Subcommand};
+use rdsr_formats::stage::{finish, run_selected, summary_from_disk, ObjectList, RunArgs, StageDef, SummaryArgs};
+use rdsr_npr::config::NprConfig;
+use rdsr_npr::samples::sketches_path;
+use rdsr_npr::sketch::Lines;
+use rdsr_npr::sketches::sketch_object;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(version, about = "Line drawings (occluding and suggestive contours) of meshes")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Draw OUT/sketches/<object>.tar for the listed objects (--config: an npr.toml), then summary/sketches.json.
+    Run {
+        #[command(flatten)]
+        args: RunArgs,
+    },
+    /// Rewrite summary/sketches.json from the outputs on disk.
+    Summary(SummaryArgs),
+    /// Draw one mesh (OFF/OBJ/PLY, its own coordinates) seen by a camera into a binary PNG (255 line on 0).
+    Draw {
+        mesh: PathBuf,
+        /// Camera JSON: {"position":[x,y,z],"target":[x,y,z],"up":[x,y,z],"fov_y_deg":f,"width":w,"height":h}.
+        #[arg(long)]
+        camera: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "all")]
+        lines: Lines,
+        /// Also write the visible polylines as SVG.
+        #[arg(long)]
+        svg: Option<PathBuf>,
+        /// NPR configuration (default: the built-in configs/npr.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Draw this many times and report the median time (benchmarks).
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+    },
+    /// Write the per-vertex curvature (k1, k2, directions, derivative tensor) of a mesh as JSON.
+    Curvature {
+        mesh: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+fn stage(out: &std::path::Path) -> StageDef<'_> {
+    StageDef {
+        name: "sketches",
+        out,
+        done: Box::new(move |o| sketches_path(out, &o.object).is_file()),
+        stats: Box::new(|_| serde_json::json!({})),
+    }
+}
+
+fn main() {
+    rdsr_formats::stage::exit("rdsr-npr", run())
+}
+
+fn run() -> anyhow::Result<i32> {
+    match Cli::parse().cmd {
+        Cmd::Run { args } => {
+            let t = Instant::now();
+            let cfg = NprConfig::load_or_default(args.config.as_deref())?;
+            let list = ObjectList::read(&args.out).map_err(anyhow::Error::msg)?;
+            let outcomes = run_selected("sketches", &args, &list, |o| {
+                sketch_object(o, &args.out, &cfg).map(|_| ()).map_err(|e| format!("{e:#}"))
+            })
+            .map_err(anyhow::Error::msg)?;
+            Ok(finish(&stage(&args.out), &args, &list, &outcomes, t)?)
+        }
+        Cmd::Summary(a) => summary_from_disk(&stage(&a.out), &a).map_err(anyhow::Error::msg),
+        Cmd::Draw { mesh, camera, out, lines, svg, config, repeat } => {
+            let cfg = NprConfig::load_or_default(config.as_deref())?;
+            let mut times = Vec::new();
+            let mut last = None;
+            for _ in 0..repeat.max(1) {
+                let t = Instant::now();
+                last = Some(rdsr_npr::draw::draw_files(&mesh, &camera, &out, svg.as_deref(), lines, &cfg)?);
+                times.push(t.elapsed().as_secs_f64());
+            }
+            times.sort_by(f64::total_cmp);
+            let (d, sk) = last.expect("at least one run");
+            let r = sk.report();
+            println!(
+                "draw: {} -> {}: {} polylines, {} line pixels, {:.1} ms (median of {}); curvature: {} degenerate faces, {} unfit faces, {} bad vertices",
+                mesh.display(),
+                out.display(),
+                d.stats.polylines,
+                d.stats.line_pixels,
+                times[times.len() / 2] * 1e3,
+                times.len(),
+                r.degenerate_faces,
+                r.unfit_faces,
+                r.bad_vertices
+            );
+            Ok(0)
+        }
+        Cmd::Curvature { mesh, out, config } => {
+            let cfg = NprConfig::load_or_default(config.as_deref())?;
+            let f = rdsr_npr::draw::curvature_file(&mesh, &out, &cfg)?;
+            println!("curvature: {} vertices -> {} (feature size {:.4})", f.k1.len(), out.display(), f.feature_size);
+            Ok(0)
+        }
+    }
+}

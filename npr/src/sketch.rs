@@ -1,0 +1,153 @@
+//! A mesh prepared for line drawing (curvature, derivative tensor, feature
+//! size and BVH, computed once per mesh) and the drawing of one view:
+//! occluding and suggestive contours, chained, made visible by ray casting
+//! and rasterised to a binary image (DESIGN.md section 4).
+
+use crate::bvh::MeshBvh;
+use crate::chain::{chain, Chain};
+use crate::config::NprConfig;
+use crate::contours::occluding_contours;
+use crate::curvature::{Curvature, CurvatureReport};
+use crate::perview::{view_fields, ViewFields};
+use crate::segment::{LineKind, Segment};
+use crate::strokes::rasterise;
+use crate::suggestive::suggestive_contours;
+use crate::visibility::{Polyline, Visibility};
+use glam::DVec3;
+use rdsr_formats::{Camera, Mesh};
+use serde::Serialize;
+
+/// Which lines to draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Lines {
+    /// Occluding contours only.
+    Contours,
+    /// Suggestive contours only.
+    Suggestive,
+    /// Both (the dataset's sketches).
+    All,
+}
+
+impl Lines {
+    fn wants(self, kind: LineKind) -> bool {
+        matches!((self, kind), (Lines::All, _) | (Lines::Contours, LineKind::Contour) | (Lines::Suggestive, LineKind::Suggestive))
+    }
+}
+
+/// Counts of one drawing.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct DrawStats {
+    pub contour_segments: usize,
+    pub suggestive_segments: usize,
+    pub chains: usize,
+    pub polylines: usize,
+    pub points_tested: usize,
+    pub points_visible: usize,
+    pub line_pixels: usize,
+}
+
+/// One view's drawing.
+#[derive(Debug, Clone)]
+pub struct Drawing {
+    pub width: u32,
+    pub height: u32,
+    /// Visible polylines, pixel coordinates.
+    pub polylines: Vec<Polyline>,
+    /// Row-major binary image: 255 line, 0 background.
+    pub image: Vec<u8>,
+    pub stats: DrawStats,
+}
+
+/// A mesh with everything the views share.
+pub struct Sketcher {
+    pub mesh: Mesh,
+    pub curvature: Curvature,
+    pub bvh: MeshBvh,
+    /// rtsc's feature size (object units).
+    pub feature_size: f64,
+    /// The suggestive threshold in object units: `threshold / feature_size^2`.
+    pub sc_threshold: f64,
+    pub config: NprConfig,
+}
+
+/// Radius of the sphere about the bounding-box centre through the farthest vertex.
+fn bounding_radius(mesh: &Mesh) -> f64 {
+    let (lo, hi) = mesh.bounds();
+    let c = (lo + hi) * 0.5;
+    mesh.positions.iter().map(|p| (*p - c).length()).fold(0.0, f64::max)
+}
+
+impl Sketcher {
+    /// Prepares `mesh` with unit vertex normals `normals` (same length).
+    pub fn new(mesh: Mesh, normals: &[DVec3], config: &NprConfig) -> Self {
+        let curvature = Curvature::compute(&mesh, normals);
+        let s = &config.suggestive;
+        let feature_size = curvature.feature_size(
+            bounding_radius(&mesh),
+            s.feature_size_percentile,
+            s.feature_size_mult,
+            s.feature_size_max,
+        );
+        let bvh = MeshBvh::new(&mesh);
+        Self { mesh, curvature, bvh, feature_size, sc_threshold: s.threshold / (feature_size * feature_size), config: config.clone() }
+    }
+
+    /// Prepares a mesh with its own angle-weighted vertex normals.
+    pub fn with_own_normals(mesh: Mesh, config: &NprConfig) -> Self {
+        let n = mesh.vertex_normals();
+        Self::new(mesh, &n, config)
+    }
+
+    pub fn report(&self) -> CurvatureReport {
+        self.curvature.report
+    }
+
+    /// The per-vertex fields for `cam` looking at the object scaled by `scale`.
+    pub fn fields(&self, cam: &Camera, scale: f64) -> ViewFields {
+        view_fields(&self.mesh, &self.curvature, cam.frame().eye / scale, self.sc_threshold)
+    }
+
+    /// The line segments of the view (before visibility).
+    pub fn segments(&self, fields: &ViewFields, lines: Lines) -> Vec<Segment> {
+        let mut s = Vec::new();
+        if lines.wants(LineKind::Contour) {
+            s.extend(occluding_contours(&self.mesh, fields));
+        }
+        if lines.wants(LineKind::Suggestive) {
+            s.extend(suggestive_contours(&self.mesh, fields));
+        }
+        s
+    }
+
+    /// The chained lines of the view (before visibility).
+    pub fn chains(&self, cam: &Camera, scale: f64, lines: Lines) -> Vec<Chain> {
+        chain(&self.segments(&self.fields(cam, scale), lines))
+    }
+
+    /// Draws the view of `cam` of the object scaled by `scale` about the origin.
+    pub fn draw(&self, cam: &Camera, scale: f64, lines: Lines) -> Drawing {
+        let fields = self.fields(cam, scale);
+        let segments = self.segments(&fields, lines);
+        let mut stats = DrawStats {
+            contour_segments: segments.iter().filter(|s| s.kind == LineKind::Contour).count(),
+            suggestive_segments: segments.iter().filter(|s| s.kind == LineKind::Suggestive).count(),
+            ..Default::default()
+        };
+        let chains = chain(&segments);
+        stats.chains = chains.len();
+        let v = &self.config.visibility;
+        let vis = Visibility::new(&self.mesh, &self.bvh, cam, scale, v.sample_spacing_px, v.offset_px);
+        let mut polylines = Vec::new();
+        for c in &chains {
+            let (parts, tested, shown) = vis.visible_parts(c);
+            stats.points_tested += tested;
+            stats.points_visible += shown;
+            polylines.extend(parts);
+        }
+        stats.polylines = polylines.len();
+        let image = rasterise(&polylines, cam.width, cam.height, &self.config.raster);
+        stats.line_pixels = image.iter().filter(|&&p| p != 0).count();
+        Drawing { width: cam.width, height: cam.height, polylines, image, stats }
+    }
+}
