@@ -49,6 +49,27 @@ pub struct CurvatureReport {
     pub bad_vertices: usize,
 }
 
+/// Unit vertex normals with Max's weights (Max 1999, "Weights for Computing
+/// Vertex Normals from Facet Normals"): each face adds `e1 x e2 / (|e1|^2 |e2|^2)`
+/// for its two edges at the vertex. They are exact for vertices on a sphere,
+/// which the curvature fit needs (angle-weighted normals leave 1-3% errors on
+/// an icosphere). Zero where a vertex has no usable face.
+pub fn max_weighted_normals(mesh: &Mesh) -> Vec<DVec3> {
+    let mut n = vec![DVec3::ZERO; mesh.positions.len()];
+    for f in &mesh.faces {
+        for k in 0..3 {
+            let (v, a, b) = (f[k] as usize, f[(k + 1) % 3] as usize, f[(k + 2) % 3] as usize);
+            let (e1, e2) = (mesh.positions[a] - mesh.positions[v], mesh.positions[b] - mesh.positions[v]);
+            let w = e1.length_squared() * e2.length_squared();
+            let c = e1.cross(e2) / w;
+            if w > 0.0 && c.is_finite() {
+                n[v] += c;
+            }
+        }
+    }
+    n.iter().map(|x| x.try_normalize().unwrap_or(DVec3::ZERO)).collect()
+}
+
 /// A vertex's tangent frame `(u, v)`, `u x v = n`.
 fn tangent_frame(n: DVec3) -> (DVec3, DVec3) {
     // Cross with the axis least aligned with n.

@@ -50,7 +50,7 @@ pub fn draw_files(
 ) -> Result<(Drawing, Sketcher)> {
     let cam = load_camera(camera_path)?;
     let mesh = load_mesh(mesh_path)?;
-    let sk = Sketcher::with_own_normals(mesh, cfg);
+    let sk = Sketcher::new(mesh, cfg);
     let d = sk.draw(&cam, 1.0, lines);
     write_atomic(out, &encode_l8(&d.image, d.width, d.height)).with_context(|| format!("{}", out.display()))?;
     if let Some(p) = svg_out {
@@ -80,7 +80,7 @@ pub struct CurvatureFile {
 /// Writes the curvature of `mesh_path` as JSON to `out`.
 pub fn curvature_file(mesh_path: &Path, out: &Path, cfg: &NprConfig) -> Result<CurvatureFile> {
     let mesh = load_mesh(mesh_path)?;
-    let sk = Sketcher::with_own_normals(mesh, cfg);
+    let sk = Sketcher::new(mesh, cfg);
     let c = &sk.curvature;
     let v3 = |v: &[glam::DVec3]| v.iter().map(|x| x.to_array()).collect::<Vec<_>>();
     let f = CurvatureFile {

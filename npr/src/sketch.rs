@@ -7,7 +7,7 @@ use crate::bvh::MeshBvh;
 use crate::chain::{chain, Chain};
 use crate::config::NprConfig;
 use crate::contours::occluding_contours;
-use crate::curvature::{Curvature, CurvatureReport};
+use crate::curvature::{max_weighted_normals, Curvature, CurvatureReport};
 use crate::perview::{view_fields, ViewFields};
 use crate::segment::{LineKind, Segment};
 use crate::strokes::rasterise;
@@ -79,8 +79,14 @@ fn bounding_radius(mesh: &Mesh) -> f64 {
 }
 
 impl Sketcher {
-    /// Prepares `mesh` with unit vertex normals `normals` (same length).
-    pub fn new(mesh: Mesh, normals: &[DVec3], config: &NprConfig) -> Self {
+    /// Prepares `mesh` with Max-weighted vertex normals (the ones the curvature fit wants).
+    pub fn new(mesh: Mesh, config: &NprConfig) -> Self {
+        let n = max_weighted_normals(&mesh);
+        Self::with_normals(mesh, &n, config)
+    }
+
+    /// Prepares `mesh` with the given unit vertex normals (same length).
+    pub fn with_normals(mesh: Mesh, normals: &[DVec3], config: &NprConfig) -> Self {
         let curvature = Curvature::compute(&mesh, normals);
         let s = &config.suggestive;
         let feature_size = curvature.feature_size(
@@ -91,12 +97,6 @@ impl Sketcher {
         );
         let bvh = MeshBvh::new(&mesh);
         Self { mesh, curvature, bvh, feature_size, sc_threshold: s.threshold / (feature_size * feature_size), config: config.clone() }
-    }
-
-    /// Prepares a mesh with its own angle-weighted vertex normals.
-    pub fn with_own_normals(mesh: Mesh, config: &NprConfig) -> Self {
-        let n = mesh.vertex_normals();
-        Self::new(mesh, &n, config)
     }
 
     pub fn report(&self) -> CurvatureReport {

@@ -73,9 +73,11 @@ pub fn sketch_object(entry: &ObjectEntry, out: &Path, cfg: &NprConfig) -> Result
     let mut writer = ShardWriter::new();
     let mut levels = Vec::new();
     for level in 0..LEVELS {
-        let (mesh, normals, level_sha256) = read_level(&prep.join(format!("level{level}.ply")))?;
+        // The stored (angle-weighted) normals are the renderer's; the curvature
+        // fit uses Max-weighted ones of the same f32 positions.
+        let (mesh, _, level_sha256) = read_level(&prep.join(format!("level{level}.ply")))?;
         let (vertices, faces) = (mesh.positions.len(), mesh.faces.len());
-        let sk = Sketcher::new(mesh, &normals, cfg);
+        let sk = Sketcher::new(mesh, cfg);
         let drawn: Vec<(String, Vec<u8>, DrawStats)> = views
             .views
             .par_iter()
