@@ -1,6 +1,6 @@
 //! Chaining segments into polylines: two segments of the same kind join
-//! where they end on the same mesh edge (both faces of the edge compute the
-//! same crossing point), so a contour becomes one polyline instead of
+//! where their ends have the same key (the same mesh edge, whose two faces
+//! compute the same crossing point, or the same vertex), so a contour becomes one polyline instead of
 //! hundreds of pieces and is rasterised with clean joints.
 
 use crate::segment::{LineKind, Segment};
@@ -24,7 +24,7 @@ pub fn chain(segments: &[Segment]) -> Vec<Chain> {
     let mut at: HashMap<(LineKind, (u32, u32)), Vec<(usize, usize)>> = HashMap::new();
     for (i, s) in segments.iter().enumerate() {
         for (e, end) in s.ends.iter().enumerate() {
-            if let Some(edge) = end.edge {
+            if let Some(edge) = end.key {
                 at.entry((s.kind, edge)).or_default().push((i, e));
             }
         }
@@ -32,7 +32,7 @@ pub fn chain(segments: &[Segment]) -> Vec<Chain> {
     // The other segment end joined to end `e` of segment `i`.
     let next = |i: usize, e: usize| -> Option<(usize, usize)> {
         let s = &segments[i];
-        let list = at.get(&(s.kind, s.ends[e].edge?))?;
+        let list = at.get(&(s.kind, s.ends[e].key?))?;
         match list.as_slice() {
             [a, b] if *a == (i, e) => Some(*b),
             [a, b] if *b == (i, e) => Some(*a),
@@ -86,7 +86,7 @@ mod tests {
         Segment {
             kind: LineKind::Contour,
             face,
-            ends: [End { p: DVec3::new(a.0, 0.0, 0.0), edge: a.1 }, End { p: DVec3::new(b.0, 0.0, 0.0), edge: b.1 }],
+            ends: [End { p: DVec3::new(a.0, 0.0, 0.0), key: a.1 }, End { p: DVec3::new(b.0, 0.0, 0.0), key: b.1 }],
         }
     }
 

@@ -37,11 +37,22 @@ pub struct RasterConfig {
     pub supersample: u32,
     /// Share of covered sub-pixels that makes a line pixel.
     pub coverage: f64,
+    /// Lines (whole chains) shorter than this on screen (output pixels) are not drawn.
+    pub min_length_px: f64,
+}
+
+/// Occluding contours.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContoursConfig {
+    /// Edges whose face normals are further apart than this are creases.
+    pub crease_angle_deg: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NprConfig {
+    pub contours: ContoursConfig,
     pub suggestive: SuggestiveConfig,
     pub visibility: VisibilityConfig,
     pub raster: RasterConfig,
@@ -71,6 +82,9 @@ impl NprConfig {
     }
 
     pub fn validate(&self) -> Result<(), String> {
+        if !(self.contours.crease_angle_deg > 0.0 && self.contours.crease_angle_deg <= 180.0) {
+            return Err("contours: crease_angle_deg must be in (0, 180]".into());
+        }
         let s = &self.suggestive;
         if !(s.threshold >= 0.0 && s.feature_size_mult > 0.0 && s.feature_size_max > 0.0) {
             return Err("suggestive: need threshold >= 0, feature_size_mult > 0, feature_size_max > 0".into());
@@ -83,8 +97,15 @@ impl NprConfig {
             return Err("visibility: need sample_spacing_px > 0 and offset_px >= 0".into());
         }
         let r = &self.raster;
-        if !(r.width_px > 0.0 && (1..=16).contains(&r.supersample) && r.coverage > 0.0 && r.coverage <= 1.0) {
-            return Err("raster: need width_px > 0, supersample in 1..=16, coverage in (0, 1]".into());
+        if !(r.min_length_px >= 0.0
+            && r.width_px > 0.0
+            && (1..=16).contains(&r.supersample)
+            && r.coverage > 0.0
+            && r.coverage <= 1.0)
+        {
+            return Err(
+                "raster: need min_length_px >= 0, width_px > 0, supersample in 1..=16, coverage in (0, 1]".into()
+            );
         }
         Ok(())
     }

@@ -236,14 +236,15 @@ impl Curvature {
     pub fn compute(mesh: &Mesh, normals: &[DVec3]) -> Self {
         let nv = mesh.positions.len();
         let mut report = CurvatureReport::default();
-        let normals: Vec<DVec3> =
-            normals.iter().map(|n| if n.is_finite() && n.length_squared() > 0.25 { n.normalize() } else { DVec3::ZERO }).collect();
+        let normals: Vec<DVec3> = normals
+            .iter()
+            .map(|n| if n.is_finite() && n.length_squared() > 0.25 { n.normalize() } else { DVec3::ZERO })
+            .collect();
         let frames: Vec<Option<FaceFrame>> =
             (0..mesh.faces.len()).into_par_iter().map(|f| FaceFrame::new(mesh.corners(f))).collect();
         report.degenerate_faces = frames.iter().filter(|f| f.is_none()).count();
-        let usable = |f: usize| {
-            frames[f].is_some() && mesh.faces[f].iter().all(|&v| normals[v as usize] != DVec3::ZERO)
-        };
+        let usable =
+            |f: usize| frames[f].is_some() && mesh.faces[f].iter().all(|&v| normals[v as usize] != DVec3::ZERO);
         let areas: Vec<[f64; 3]> = (0..mesh.faces.len())
             .into_par_iter()
             .map(|f| if frames[f].is_some() { corner_areas(mesh.corners(f)) } else { [0.0; 3] })
@@ -254,8 +255,10 @@ impl Curvature {
                 point_areas[f[k] as usize] += a[k];
             }
         }
-        let vframes: Vec<(DVec3, DVec3)> =
-            normals.iter().map(|&n| if n == DVec3::ZERO { (DVec3::ZERO, DVec3::ZERO) } else { tangent_frame(n) }).collect();
+        let vframes: Vec<(DVec3, DVec3)> = normals
+            .iter()
+            .map(|&n| if n == DVec3::ZERO { (DVec3::ZERO, DVec3::ZERO) } else { tangent_frame(n) })
+            .collect();
 
         // Second fundamental form per face, rotated into each corner's frame.
         let per_face: Vec<Option<[[f64; 3]; 3]>> = (0..mesh.faces.len())

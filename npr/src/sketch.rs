@@ -7,6 +7,7 @@ use crate::bvh::MeshBvh;
 use crate::chain::{chain, Chain};
 use crate::config::NprConfig;
 use crate::contours::occluding_contours;
+use crate::creases::{creases, Creases};
 use crate::curvature::{max_weighted_normals, Curvature, CurvatureReport};
 use crate::perview::{view_fields, ViewFields};
 use crate::segment::{LineKind, Segment};
@@ -31,7 +32,10 @@ pub enum Lines {
 
 impl Lines {
     fn wants(self, kind: LineKind) -> bool {
-        matches!((self, kind), (Lines::All, _) | (Lines::Contours, LineKind::Contour) | (Lines::Suggestive, LineKind::Suggestive))
+        matches!(
+            (self, kind),
+            (Lines::All, _) | (Lines::Contours, LineKind::Contour) | (Lines::Suggestive, LineKind::Suggestive)
+        )
     }
 }
 
@@ -64,11 +68,17 @@ pub struct Sketcher {
     pub mesh: Mesh,
     pub curvature: Curvature,
     pub bvh: MeshBvh,
+    /// Smooth fans and sharp edges for the occluding contour.
+    pub creases: Creases,
     /// rtsc's feature size (object units).
     pub feature_size: f64,
     /// The suggestive threshold in object units: `threshold / feature_size^2`.
     pub sc_threshold: f64,
     pub config: NprConfig,
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
 }
 
 /// Radius of the sphere about the bounding-box centre through the farthest vertex.
@@ -96,7 +106,16 @@ impl Sketcher {
             s.feature_size_max,
         );
         let bvh = MeshBvh::new(&mesh);
-        Self { mesh, curvature, bvh, feature_size, sc_threshold: s.threshold / (feature_size * feature_size), config: config.clone() }
+        let creases = creases(&mesh, config.contours.crease_angle_deg);
+        Self {
+            mesh,
+            curvature,
+            bvh,
+            creases,
+            feature_size,
+            sc_threshold: s.threshold / (feature_size * feature_size),
+            config: config.clone(),
+        }
     }
 
     pub fn report(&self) -> CurvatureReport {
@@ -108,11 +127,12 @@ impl Sketcher {
         view_fields(&self.mesh, &self.curvature, cam.frame().eye / scale, self.sc_threshold)
     }
 
-    /// The line segments of the view (before visibility).
-    pub fn segments(&self, fields: &ViewFields, lines: Lines) -> Vec<Segment> {
+    /// The line segments of the view (before visibility) for the eye at
+    /// `eye` (object coordinates) with its `fields`.
+    pub fn segments(&self, eye: DVec3, fields: &ViewFields, lines: Lines) -> Vec<Segment> {
         let mut s = Vec::new();
         if lines.wants(LineKind::Contour) {
-            s.extend(occluding_contours(&self.mesh, fields));
+            s.extend(occluding_contours(&self.mesh, &self.creases, eye, fields));
         }
         if lines.wants(LineKind::Suggestive) {
             s.extend(suggestive_contours(&self.mesh, fields));
@@ -122,13 +142,13 @@ impl Sketcher {
 
     /// The chained lines of the view (before visibility).
     pub fn chains(&self, cam: &Camera, scale: f64, lines: Lines) -> Vec<Chain> {
-        chain(&self.segments(&self.fields(cam, scale), lines))
+        chain(&self.segments(cam.frame().eye / scale, &self.fields(cam, scale), lines))
     }
 
     /// Draws the view of `cam` of the object scaled by `scale` about the origin.
     pub fn draw(&self, cam: &Camera, scale: f64, lines: Lines) -> Drawing {
         let fields = self.fields(cam, scale);
-        let segments = self.segments(&fields, lines);
+        let segments = self.segments(cam.frame().eye / scale, &fields, lines);
         let mut stats = DrawStats {
             contour_segments: segments.iter().filter(|s| s.kind == LineKind::Contour).count(),
             suggestive_segments: segments.iter().filter(|s| s.kind == LineKind::Suggestive).count(),
@@ -139,7 +159,14 @@ impl Sketcher {
         let v = &self.config.visibility;
         let vis = Visibility::new(&self.mesh, &self.bvh, cam, scale, v.sample_spacing_px, v.offset_px);
         let mut polylines = Vec::new();
+        let min_len = self.config.raster.min_length_px;
         for c in &chains {
+            // Whole lines shorter than min_len on screen are specks (tiny folds); visible
+            // pieces of longer lines are always kept, so a silhouette is never thinned out.
+            let length: f64 = c.points.windows(2).map(|w| dist(vis.project(w[0]), vis.project(w[1]))).sum();
+            if length < min_len {
+                continue;
+            }
             let (parts, tested, shown) = vis.visible_parts(c);
             stats.points_tested += tested;
             stats.points_visible += shown;

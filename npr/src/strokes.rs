@@ -31,11 +31,8 @@ pub fn rasterise(lines: &[Polyline], width: u32, height: u32, cfg: &RasterConfig
     let to_sub = |x: f64| (x + 0.5) * s as f64 - 0.5;
     for line in lines {
         let pts = &line.points;
-        let segs: Vec<([f64; 2], [f64; 2])> = if pts.len() == 1 {
-            vec![(pts[0], pts[0])]
-        } else {
-            pts.windows(2).map(|w| (w[0], w[1])).collect()
-        };
+        let segs: Vec<([f64; 2], [f64; 2])> =
+            if pts.len() == 1 { vec![(pts[0], pts[0])] } else { pts.windows(2).map(|w| (w[0], w[1])).collect() };
         for (a, b) in segs {
             let lo_x = to_sub(a[0].min(b[0]) - r).floor().max(0.0);
             let hi_x = to_sub(a[0].max(b[0]) + r).ceil().min(sw as f64 - 1.0);
@@ -78,7 +75,7 @@ mod tests {
     use crate::segment::LineKind;
 
     fn cfg() -> RasterConfig {
-        RasterConfig { width_px: 1.25, supersample: 4, coverage: 0.5 }
+        RasterConfig { width_px: 1.25, supersample: 4, coverage: 0.5, min_length_px: 0.0 }
     }
 
     /// Number of 8-connected components of the line pixels.

@@ -3,7 +3,7 @@
 //! the threshold, each segment clipped to the part that passes.
 
 use crate::perview::ViewFields;
-use crate::segment::{zero_segment, LineKind, Segment};
+use crate::segment::{corner_values, zero_segment, Corners, LineKind, Segment};
 use rayon::prelude::*;
 use rdsr_formats::Mesh;
 
@@ -13,7 +13,8 @@ pub fn suggestive_contours(mesh: &Mesh, fields: &ViewFields) -> Vec<Segment> {
         .into_par_iter()
         .with_min_len(4096)
         .filter_map(|f| {
-            zero_segment(mesh, LineKind::Suggestive, f, &fields.kr, &[&fields.ndotv, &fields.sc_test])
+            let keep = [corner_values(mesh, &fields.ndotv, f), corner_values(mesh, &fields.sc_test, f)];
+            zero_segment(mesh, LineKind::Suggestive, f, &Corners::of_vertices(mesh, &fields.kr, f), &keep)
         })
         .collect()
 }

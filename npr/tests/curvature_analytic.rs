@@ -60,7 +60,8 @@ fn cylinder_curvatures_and_directions() {
         let m = cylinder(r, 2.0, n, n / 2);
         let c = curv(&m);
         // Interior vertices only (two rows away from the open ends).
-        let inner: Vec<usize> = (0..m.positions.len()).filter(|&v| m.positions[v].z.abs() < 1.0 - 2.0 * 2.0 / (n / 2) as f64).collect();
+        let inner: Vec<usize> =
+            (0..m.positions.len()).filter(|&v| m.positions[v].z.abs() < 1.0 - 2.0 * 2.0 / (n / 2) as f64).collect();
         let (e1, m1) = stats(inner.iter().map(|&v| c.k1[v] * r - 1.0));
         let (e2, m2) = stats(inner.iter().map(|&v| c.k2[v] * r));
         let (ed, md) = stats(inner.iter().map(|&v| c.pdir2[v].dot(DVec3::Z).abs().clamp(0.0, 1.0).acos().to_degrees()));
@@ -85,7 +86,8 @@ fn torus_curvatures_directions_and_derivative() {
         // Errors relative to 1 / small (the largest curvature) so that zeros of k2 do not blow up.
         let (e1, m1) = stats((0..m.positions.len()).map(|v| (c.k1[v] - truth[v].0) * small));
         let (e2, m2) = stats((0..m.positions.len()).map(|v| (c.k2[v] - truth[v].1) * small));
-        let (ed, md) = stats((0..m.positions.len()).map(|v| c.pdir1[v].dot(truth[v].2).abs().clamp(0.0, 1.0).acos().to_degrees()));
+        let (ed, md) =
+            stats((0..m.positions.len()).map(|v| c.pdir1[v].dot(truth[v].2).abs().clamp(0.0, 1.0).acos().to_degrees()));
         // D k2 along the parallel is 0 by symmetry; along the tube direction
         // d/ds [cos v / (R + r cos v)] = -R sin v / (r (R + r cos v)^2), which is
         // the tensor's C(e2, e2, e1) = c component in the (pdir1, pdir2) frame.
@@ -122,7 +124,9 @@ fn ellipsoid_curvatures_converge() {
         let truth: Vec<(f64, f64)> = m.positions.iter().map(|&p| ellipsoid_truth(abc, p)).collect();
         let (e1, m1) = stats((0..m.positions.len()).map(|v| c.k1[v] / truth[v].0 - 1.0));
         let (e2, m2) = stats((0..m.positions.len()).map(|v| c.k2[v] / truth[v].1 - 1.0));
-        println!("ellipsoid level {level}: k1 rel err mean {e1:.2e} max {m1:.2e}; k2 rel err mean {e2:.2e} max {m2:.2e}");
+        println!(
+            "ellipsoid level {level}: k1 rel err mean {e1:.2e} max {m1:.2e}; k2 rel err mean {e2:.2e} max {m2:.2e}"
+        );
         errors.push(e1.max(e2));
         // Mean errors converge; the maximum stays at a few percent at the
         // icosphere's irregular (valence-5) vertices.

@@ -60,7 +60,7 @@ fn convex_shapes_have_no_suggestive_contours() {
         let sk = sketcher(m);
         for cam in [generic_camera(3.0), camera_at(DVec3::new(3.0, 0.0, 0.0), DVec3::ZERO, DVec3::Z)] {
             let fields = sk.fields(&cam, 1.0);
-            let segs = sk.segments(&fields, Lines::Suggestive);
+            let segs = sk.segments(cam.frame().eye, &fields, Lines::Suggestive);
             assert!(segs.is_empty(), "{name}: {} suggestive segments", segs.len());
             assert_eq!(sk.draw(&cam, 1.0, Lines::Suggestive).stats.line_pixels, 0, "{name}");
         }
@@ -74,7 +74,7 @@ fn torus_suggestive_contours_lie_on_the_inner_side() {
     let mut total = 0;
     for dir in [DVec3::new(0.45, 0.6, 0.66), DVec3::new(1.0, 0.2, 0.5), DVec3::new(0.1, -0.3, 1.0)] {
         let cam = camera_at(dir.normalize() * 4.0, DVec3::ZERO, DVec3::Z);
-        let segs = sk.segments(&sk.fields(&cam, 1.0), Lines::Suggestive);
+        let segs = sk.segments(cam.frame().eye, &sk.fields(&cam, 1.0), Lines::Suggestive);
         for s in &segs {
             for e in &s.ends {
                 let rho = (e.p.x * e.p.x + e.p.y * e.p.y).sqrt();
@@ -111,7 +111,7 @@ fn dimpled_sphere_suggestive_contours_are_in_the_valleys() {
         let cam = camera_at(dir.normalize() * 3.0, DVec3::ZERO, DVec3::Z);
         let eye = cam.frame().eye;
         let fields = sk.fields(&cam, 1.0);
-        let segs: Vec<Segment> = sk.segments(&fields, Lines::Suggestive);
+        let segs: Vec<Segment> = sk.segments(eye, &fields, Lines::Suggestive);
         for s in &segs {
             let f = s.face as usize;
             for e in &s.ends {
@@ -122,7 +122,7 @@ fn dimpled_sphere_suggestive_contours_are_in_the_valleys() {
                 // D_w kr > 0 and the test passes at every kept point.
                 assert!(interp(m, &fields.dwkr, f, e.p) > 0.0);
                 assert!(interp(m, &fields.sc_test, f, e.p) >= -1e-9);
-                if let Some(edge) = e.edge {
+                if let Some(edge) = e.key {
                     assert!(on_edge(&fields.sc_test, edge, 0.0).max(on_edge(&fields.sc_test, edge, 1.0)) > 0.0);
                 }
             }
@@ -140,7 +140,10 @@ fn dimpled_sphere_suggestive_contours_are_in_the_valleys() {
         }
     }
     let share = sign_ok as f64 / kept.max(1) as f64;
-    println!("dimpled sphere: {kept} kept suggestive segments, kr sign (- behind, + in front) right on {:.1}%", 100.0 * share);
+    println!(
+        "dimpled sphere: {kept} kept suggestive segments, kr sign (- behind, + in front) right on {:.1}%",
+        100.0 * share
+    );
     assert!(kept > 50, "{kept}");
     assert!(share > 0.95, "{share}");
 }

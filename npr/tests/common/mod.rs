@@ -129,5 +129,12 @@ pub fn union(parts: &[Mesh]) -> Mesh {
 
 /// A 128x128, 50 degree camera at `position` looking at `target`.
 pub fn camera_at(position: DVec3, target: DVec3, up: DVec3) -> Camera {
-    Camera { position: position.to_array(), target: target.to_array(), up: up.to_array(), fov_y_deg: 50.0, width: 128, height: 128 }
+    Camera {
+        position: position.to_array(),
+        target: target.to_array(),
+        up: up.to_array(),
+        fov_y_deg: 50.0,
+        width: 128,
+        height: 128,
+    }
 }
