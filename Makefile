@@ -3,7 +3,7 @@
 #   make                      the main job on the built-in example data (data/example)
 #   make test                 all tests (Rust and the Python oracles)
 #   make <stage> COLLECTION=<zip or folder> OUT=<dir>
-#       stages: prep, views, render (each implies the ones before it)
+#       stages: prep, views, sketches, render (each implies the ones before it)
 #   make bench | fuzz | fetch-psb | clean
 #
 # Each stage has one target per object (see mk/objects.mk), so `make -j2`
@@ -12,6 +12,8 @@
 COLLECTION ?= data/example
 OUT ?= build
 CONFIG ?= configs/prep.toml
+# The sketch stage's configuration (lines, thresholds, rasterisation).
+NPR_CONFIG ?= configs/npr.toml
 # KEEP_GOING=1: exit 0 even when some objects failed (they are still reported).
 KEEP_GOING ?=
 CARGO ?= cargo
@@ -20,12 +22,12 @@ PYTHON ?= python3
 VENV := .venv
 FUZZ_SECONDS ?= 60
 
-export COLLECTION OUT CONFIG BIN
+export COLLECTION OUT CONFIG NPR_CONFIG BIN
 
 KEEP := $(if $(KEEP_GOING),--keep-going,)
-BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-render $(BIN)/rdsr-preview
+BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview
 
-.PHONY: all preview prep views render prep-objects views-objects render-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
+.PHONY: all preview prep views sketches render prep-objects views-objects sketches-objects render-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
 
 all: preview
 
@@ -61,7 +63,14 @@ views-objects: prep-objects
 	+@$(MAKE) --no-print-directory -f mk/objects.mk views-objects
 	@$(BIN)/rdsr-views summary --out "$(OUT)" --keep-going > /dev/null
 
-render: views-objects
+sketches: views-objects sketches-objects
+	$(BIN)/rdsr-npr summary --out "$(OUT)" $(KEEP)
+
+sketches-objects: views-objects
+	+@$(MAKE) --no-print-directory -f mk/objects.mk sketches-objects
+	@$(BIN)/rdsr-npr summary --out "$(OUT)" --keep-going > /dev/null
+
+render: sketches-objects
 	+@$(MAKE) --no-print-directory -f mk/objects.mk render-objects
 	$(BIN)/rdsr-render manifest --out "$(OUT)" --config "$(CONFIG)"
 	$(BIN)/rdsr-render summary --out "$(OUT)" $(KEEP)

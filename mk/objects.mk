@@ -7,13 +7,15 @@ include $(OUT)/objects.mk
 
 PREP_TARGETS := $(OBJECTS:%=$(OUT)/prep/%/meta.json)
 VIEWS_TARGETS := $(OBJECTS:%=$(OUT)/views/%.json)
+SKETCH_TARGETS := $(OBJECTS:%=$(OUT)/sketches/%.tar)
 # SHARDS (written by `rdsr-prep list`) are $(OUT)/shards/<split>/<object>.tar.
 RENDER_TARGETS := $(SHARDS)
 RUN_FLAGS := --out "$(OUT)" --config "$(CONFIG)" --keep-going --no-summary --quiet --threads 1
 
-.PHONY: prep-objects views-objects render-objects
+.PHONY: prep-objects views-objects sketches-objects render-objects
 prep-objects: $(PREP_TARGETS)
 views-objects: $(VIEWS_TARGETS)
+sketches-objects: $(SKETCH_TARGETS)
 render-objects: $(RENDER_TARGETS)
 
 $(OUT)/prep/%/meta.json: $(CONFIG)
@@ -22,8 +24,13 @@ $(OUT)/prep/%/meta.json: $(CONFIG)
 $(OUT)/views/%.json: $(OUT)/prep/%/meta.json $(CONFIG)
 	@$(BIN)/rdsr-views run $(RUN_FLAGS) --object $*
 
+$(OUT)/sketches/%.tar: $(OUT)/views/%.json $(NPR_CONFIG)
+	@$(BIN)/rdsr-npr run $(subst --config "$(CONFIG)",--config "$(NPR_CONFIG)",$(RUN_FLAGS)) --object $*
+
 # A shard depends on its object's views and on its sketches once the NPR
-# stage has written them, so shards gain sketches when they appear.
+# stage has written them (`make render` runs it first), so shards gain
+# sketches when they appear; an object whose sketches failed still gets its
+# shard, without sketches, and the sketch summary reports it.
 .SECONDEXPANSION:
 $(OUT)/shards/%.tar: $(OUT)/views/$$(notdir $$*).json $$(wildcard $(OUT)/sketches/$$(notdir $$*).tar)
 	@$(BIN)/rdsr-render run $(subst --config "$(CONFIG)",,$(RUN_FLAGS)) --object $(notdir $*)

@@ -1,15 +1,18 @@
-//! The render stage end to end on one example object: the shard's layout
-//! (keys, member order, sample count), byte-identical output across runs
-//! and thread counts, and corrupt shards reported with file and sample.
+//! The sketch and render stages end to end on one example object: the
+//! shard's layout (keys, member order with the sketch, sample count),
+//! byte-identical sketches and shards across runs and thread counts, and
+//! corrupt shards reported with file and sample.
 
 use rdsr_formats::shard::{for_each_sample, read_shard, MEMBERS};
 use rdsr_formats::stage::ObjectList;
-use rdsr_npr::samples::render_object;
+use rdsr_npr::config::NprConfig;
+use rdsr_npr::samples::{render_object, sketches_path};
+use rdsr_npr::sketches::sketch_object;
 use rdsr_prep::collection::Collection;
 use rdsr_prep::config::PrepConfig;
 use std::path::{Path, PathBuf};
 
-/// Prepares and renders the collection `tmp_col` (one object) into `out` with `threads` workers.
+/// Prepares, sketches and renders the collection `tmp_col` (one object) into `out` with `threads` workers.
 fn render_example(tmp_col: &Path, out: &Path, threads: usize) -> PathBuf {
     let cfg = PrepConfig::default();
     let list = rdsr_prep::cli::list(tmp_col, out, &cfg).unwrap();
@@ -19,6 +22,7 @@ fn render_example(tmp_col: &Path, out: &Path, threads: usize) -> PathBuf {
     pool.install(|| {
         rdsr_prep::object::prep_object(&col, entry, &cfg, out, true).unwrap();
         rdsr_prep::object::views_object(entry, &cfg, out).unwrap();
+        sketch_object(entry, out, &NprConfig::default()).unwrap();
         render_object(entry, out).unwrap()
     })
 }
@@ -37,6 +41,8 @@ fn shard_layout_determinism_and_corruption() {
     let sb = render_example(&col, &b, 2);
     let bytes = std::fs::read(&sa).unwrap();
     assert!(bytes == std::fs::read(&sb).unwrap(), "shards differ across runs / thread counts");
+    let sketches = |o: &Path| std::fs::read(sketches_path(o, "blob-lumpy")).unwrap();
+    assert!(sketches(&a) == sketches(&b), "sketches differ across runs / thread counts");
 
     // Layout: 3 levels x 36 views, keys in order, members in DESIGN order.
     let samples = read_shard(&sa).unwrap();
@@ -45,7 +51,7 @@ fn shard_layout_determinism_and_corruption() {
     assert_eq!(samples[107].key, "blob-lumpy_l2_v35");
     for s in &samples {
         let exts: Vec<&str> = s.members.iter().map(|(e, _)| e.as_str()).collect();
-        assert_eq!(exts, MEMBERS[..10].to_vec(), "{}", s.key);
+        assert_eq!(exts, MEMBERS.to_vec(), "{}", s.key);
         let d = s.decode(&sa).unwrap();
         assert_eq!((d.width, d.height), (128, 128));
         assert_eq!(d.silhouettes[0], d.mask);
@@ -57,6 +63,20 @@ fn shard_layout_determinism_and_corruption() {
             assert_eq!(bg, d.normal[3 * k..3 * k + 3] == [0, 0, 0]);
         }
         assert_eq!(d.meta.key, s.key);
+        // A binary sketch with lines, and its lines on or next to the object.
+        assert!(d.meta.has_sketch);
+        let sketch = d.sketch.as_ref().expect("sketch member");
+        assert!(sketch.iter().all(|&v| v == 0 || v == 255));
+        let lines: Vec<usize> = (0..sketch.len()).filter(|&k| sketch[k] != 0).collect();
+        assert!(lines.len() > 100, "{}: {} line pixels", s.key, lines.len());
+        let near_mask = |k: usize| {
+            let (x, y) = ((k % 128) as i64, (k / 128) as i64);
+            (-2..=2).any(|dy| (-2..=2).any(|dx| {
+                let (u, v) = (x + dx, y + dy);
+                (0..128).contains(&u) && (0..128).contains(&v) && d.mask[(v * 128 + u) as usize] != 0
+            }))
+        };
+        assert!(lines.iter().all(|&k| near_mask(k)), "{}: a line pixel far from the object", s.key);
     }
 
     // The manifest round trip, with hash verification.
