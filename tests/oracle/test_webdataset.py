@@ -14,7 +14,7 @@ from PIL import Image
 from conftest import ROOT, load_json, run
 
 EXAMPLE = ROOT / "data" / "example"
-MEMBERS = ["depth.png", "json", "mask.png", "normal.png"] + [f"sil{k}.png" for k in range(6)]
+MEMBERS = ["depth.png", "json", "mask.png", "normal.png"] + [f"sil{k}.png" for k in range(6)] + ["sketch.png"]
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +26,7 @@ def shards(tmp_path_factory):
         (col / cat / f"{name}.off").write_bytes((EXAMPLE / cat / f"{name}.off").read_bytes())
     run("rdsr-prep", "run", "--collection", col, "--out", out, "--quiet")
     run("rdsr-views", "run", "--out", out, "--quiet")
+    run("rdsr-npr", "run", "--out", out, "--quiet")
     run("rdsr-render", "run", "--out", out, "--quiet")
     run("rdsr-render", "manifest", "--out", out)
     return out / "shards"
@@ -50,13 +51,14 @@ def test_webdataset_reads_every_sample(shards):
             assert depth.shape == (128, 128) and depth.dtype in (np.uint16, np.int32), depth.dtype
             normal = decode(sample["normal.png"])
             assert normal.shape == (128, 128, 3) and normal.dtype == np.uint8
-            for m in ["mask.png"] + [f"sil{k}.png" for k in range(6)]:
+            for m in ["mask.png", "sketch.png"] + [f"sil{k}.png" for k in range(6)]:
                 img = decode(sample[m])
                 assert img.shape == (128, 128) and img.dtype == np.uint8
                 assert set(np.unique(img)) <= {0, 255}
             mask = decode(sample["mask.png"]) > 0
             assert ((depth > 0) == mask).all()
             assert ((normal.sum(axis=2) > 0) == mask).all()
+            assert meta["has_sketch"] and (decode(sample["sketch.png"]) > 0).any()
         assert len(keys) == len(set(keys)) == entry["samples"] == 108
         assert keys[0] == f"{entry['object']}_l0_v00" and keys[-1] == f"{entry['object']}_l2_v35"
     assert sum(manifest["samples"].values()) == 3 * 108
