@@ -33,13 +33,26 @@ pub struct Visibility<'a> {
     offset_px: f64,
     spacing_px: f64,
     proj: Projector,
+    /// Image size: points outside it (with a margin) are not tested.
+    width: f64,
+    height: f64,
 }
 
 impl<'a> Visibility<'a> {
     pub fn new(mesh: &'a Mesh, bvh: &'a MeshBvh, cam: &Camera, scale: f64, spacing_px: f64, offset_px: f64) -> Self {
         let pixel_angle = 2.0 * (cam.fov_y_deg.to_radians() * 0.5).tan() / cam.height as f64;
         let eye = cam.frame().eye / scale;
-        Self { mesh, bvh, eye, pixel_angle, offset_px, spacing_px, proj: Projector::new(cam, scale) }
+        Self {
+            mesh,
+            bvh,
+            eye,
+            pixel_angle,
+            offset_px,
+            spacing_px,
+            proj: Projector::new(cam, scale),
+            width: cam.width as f64,
+            height: cam.height as f64,
+        }
     }
 
     /// Whether the point `p` of face `face` (object coordinates) sees the eye.
@@ -62,6 +75,14 @@ impl<'a> Visibility<'a> {
         [x, y]
     }
 
+    /// Pixel coordinates of `p` when it is in front of the camera and
+    /// within two pixels of the image, else `None` (nothing to draw there).
+    fn on_screen(&self, p: DVec3) -> Option<[f64; 2]> {
+        let (x, y, z) = self.proj.project(p);
+        let m = 2.0;
+        (z > 0.0 && x > -m && y > -m && x < self.width + m && y < self.height + m).then_some([x, y])
+    }
+
     /// The visible parts of a chain, as polylines through the tested points
     /// (each part extended to half-way to its first hidden neighbour).
     /// Returns the parts and (points tested, points visible).
@@ -71,14 +92,19 @@ impl<'a> Visibility<'a> {
             let (a, b) = (w[0], w[1]);
             let (pa, pb) = (self.project(a), self.project(b));
             let len = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2)).sqrt();
-            let n = if len.is_finite() { ((len / self.spacing_px).ceil() as usize).clamp(1, 100_000) } else { 1 };
+            // Bounded: a segment through the eye plane projects to any length.
+            let cap = (4.0 * (self.width + self.height) / self.spacing_px) as usize;
+            let n = if len.is_finite() { ((len / self.spacing_px).ceil() as usize).clamp(1, cap.max(1)) } else { 1 };
             let last = k + 2 == chain.points.len();
             for j in 0..n + usize::from(last) {
                 let p = a.lerp(b, j as f64 / n as f64);
-                samples.push((self.project(p), self.visible(p, chain.faces[k])));
+                match self.on_screen(p) {
+                    Some(xy) => samples.push((xy, self.visible(p, chain.faces[k]))),
+                    None => samples.push(([f64::NAN; 2], false)),
+                }
             }
         }
-        let tested = samples.len();
+        let tested = samples.iter().filter(|s| s.0[0].is_finite()).count();
         let shown = samples.iter().filter(|s| s.1).count();
         let mid = |a: [f64; 2], b: [f64; 2]| [(a[0] + b[0]) * 0.5, (a[1] + b[1]) * 0.5];
         let mut parts = Vec::new();
@@ -100,11 +126,10 @@ impl<'a> Visibility<'a> {
             if i < samples.len() {
                 pts.push(mid(samples[i - 1].0, samples[i].0));
             }
-            if pts.iter().all(|p| p[0].is_finite() && p[1].is_finite()) {
-                parts.push(Polyline { kind: chain.kind, points: pts });
-            }
+            // A hidden neighbour off screen has no midpoint.
+            pts.retain(|p| p[0].is_finite() && p[1].is_finite());
+            parts.push(Polyline { kind: chain.kind, points: pts });
         }
-        // A closed chain seen whole is one polyline that ends where it starts.
         (parts, tested, shown)
     }
 }

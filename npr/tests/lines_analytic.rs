@@ -186,3 +186,15 @@ fn drawings_are_identical_for_any_thread_count() {
     assert_eq!(a.polylines, b.polylines);
     assert!(a.polylines.iter().any(|l| l.kind == LineKind::Suggestive));
 }
+
+#[test]
+fn a_camera_inside_or_close_to_the_mesh_draws_without_trouble() {
+    // Inside a sphere (everything back-facing), on its surface, and just outside.
+    let sk = sketcher(dimpled_sphere(4, 0.12, 0.3));
+    for pos in [DVec3::new(0.1, 0.2, 0.05), DVec3::new(0.0, 0.0, 0.93), DVec3::new(0.3, 0.2, 1.1)] {
+        let cam = camera_at(pos, DVec3::new(0.0, 0.0, -1.0), DVec3::Y);
+        let d = sk.draw(&cam, 1.0, Lines::All);
+        assert!(d.polylines.iter().flat_map(|l| &l.points).all(|p| p[0].is_finite() && p[1].is_finite()));
+        assert_eq!(d.image.len(), 128 * 128);
+    }
+}

@@ -71,10 +71,12 @@ fn shard_layout_determinism_and_corruption() {
         assert!(lines.len() > 100, "{}: {} line pixels", s.key, lines.len());
         let near_mask = |k: usize| {
             let (x, y) = ((k % 128) as i64, (k / 128) as i64);
-            (-2..=2).any(|dy| (-2..=2).any(|dx| {
-                let (u, v) = (x + dx, y + dy);
-                (0..128).contains(&u) && (0..128).contains(&v) && d.mask[(v * 128 + u) as usize] != 0
-            }))
+            (-2..=2).any(|dy| {
+                (-2..=2).any(|dx| {
+                    let (u, v) = (x + dx, y + dy);
+                    (0..128).contains(&u) && (0..128).contains(&v) && d.mask[(v * 128 + u) as usize] != 0
+                })
+            })
         };
         assert!(lines.iter().all(|&k| near_mask(k)), "{}: a line pixel far from the object", s.key);
     }
