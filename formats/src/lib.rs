@@ -18,6 +18,7 @@ pub mod polygon;
 pub mod shard;
 pub mod stage;
 pub mod summary;
+pub mod toml_file;
 pub mod topology;
 
 pub use camera::{Camera, CameraRecord};

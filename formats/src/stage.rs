@@ -318,6 +318,18 @@ where
     Ok(outcomes)
 }
 
+/// A whole `run` command over the listed objects of `args.out`: runs `work`
+/// on the selected ones, then [`finish`]es; returns the exit code.
+pub fn run_listed<F>(stage: &StageDef, args: &RunArgs, work: F) -> Result<i32, String>
+where
+    F: Fn(&ObjectEntry) -> Result<(), String> + Sync,
+{
+    let t = Instant::now();
+    let list = ObjectList::read(&args.out)?;
+    let outcomes = run_selected(stage.name, args, &list, work)?;
+    finish(stage, args, &list, &outcomes, t).map_err(|e| format!("{}: {e}", args.out.display()))
+}
+
 /// Writes the summary unless `--no-summary`; returns the exit code (1 when
 /// objects failed, unless `--keep-going`).
 pub fn finish(

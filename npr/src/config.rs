@@ -70,10 +70,7 @@ impl Default for NprConfig {
 impl NprConfig {
     /// Reads and validates a configuration file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        let c: Self = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        c.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        Ok(c)
+        rdsr_formats::toml_file::load_toml(path, Self::validate).map_err(anyhow::Error::msg)
     }
 
     /// The file when given, else the built-in defaults.

@@ -7,6 +7,7 @@
 //! itself a contour where one of its faces looks towards the eye and the
 //! other away (the polyhedral silhouette).
 
+use crate::curvature::max_weight;
 use glam::DVec3;
 use rdsr_formats::Mesh;
 use std::collections::HashMap;
@@ -96,14 +97,10 @@ pub fn creases(mesh: &Mesh, angle_deg: f64) -> Creases {
         corner_group[k] = id[r];
     }
     let mut sum = vec![DVec3::ZERO; group_vertex.len()];
-    for (f, c) in mesh.faces.iter().enumerate() {
+    for f in 0..nf {
         for k in 0..3 {
-            let (v, a, b) = (c[k] as usize, c[(k + 1) % 3] as usize, c[(k + 2) % 3] as usize);
-            let (e1, e2) = (mesh.positions[a] - mesh.positions[v], mesh.positions[b] - mesh.positions[v]);
-            let w = e1.length_squared() * e2.length_squared();
-            let n = e1.cross(e2) / w;
-            if w > 0.0 && n.is_finite() {
-                sum[corner_group[3 * f + k] as usize] += n;
+            if let Some(w) = max_weight(mesh, f, k) {
+                sum[corner_group[3 * f + k] as usize] += w;
             }
         }
     }

@@ -56,18 +56,25 @@ pub struct CurvatureReport {
 /// an icosphere). Zero where a vertex has no usable face.
 pub fn max_weighted_normals(mesh: &Mesh) -> Vec<DVec3> {
     let mut n = vec![DVec3::ZERO; mesh.positions.len()];
-    for f in &mesh.faces {
+    for (f, c) in mesh.faces.iter().enumerate() {
         for k in 0..3 {
-            let (v, a, b) = (f[k] as usize, f[(k + 1) % 3] as usize, f[(k + 2) % 3] as usize);
-            let (e1, e2) = (mesh.positions[a] - mesh.positions[v], mesh.positions[b] - mesh.positions[v]);
-            let w = e1.length_squared() * e2.length_squared();
-            let c = e1.cross(e2) / w;
-            if w > 0.0 && c.is_finite() {
-                n[v] += c;
+            if let Some(w) = max_weight(mesh, f, k) {
+                n[c[k] as usize] += w;
             }
         }
     }
     n.iter().map(|x| x.try_normalize().unwrap_or(DVec3::ZERO)).collect()
+}
+
+/// Max's contribution of corner `k` of face `f`: `e1 x e2 / (|e1|^2 |e2|^2)`
+/// for the corner's two edges; `None` for a degenerate corner.
+pub fn max_weight(mesh: &Mesh, f: usize, k: usize) -> Option<DVec3> {
+    let c = mesh.faces[f];
+    let v = mesh.positions[c[k] as usize];
+    let (e1, e2) = (mesh.positions[c[(k + 1) % 3] as usize] - v, mesh.positions[c[(k + 2) % 3] as usize] - v);
+    let w = e1.length_squared() * e2.length_squared();
+    let n = e1.cross(e2) / w;
+    (w > 0.0 && n.is_finite()).then_some(n)
 }
 
 /// A vertex's tangent frame `(u, v)`, `u x v = n`.

@@ -7,7 +7,7 @@ use crate::object::{meta_path, prep_object, read_meta, views_object, views_path}
 use crate::split::{assign, SplitFile};
 use anyhow::{bail, Context, Result};
 use rdsr_formats::atomic::write_atomic;
-use rdsr_formats::stage::{finish, run_selected, ObjectEntry, ObjectList, RunArgs, StageDef};
+use rdsr_formats::stage::{finish, run_listed, run_selected, ObjectEntry, ObjectList, RunArgs, StageDef};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
@@ -151,11 +151,7 @@ pub fn prep_run(collection: &Path, args: &RunArgs) -> Result<i32> {
 /// `rdsr-views run`: the PCA views of the selected prepared objects.
 pub fn views_run(args: &RunArgs) -> Result<i32> {
     let cfg = PrepConfig::load_or_default(args.config.as_deref())?;
-    let t = Instant::now();
-    let list = ObjectList::read(&args.out).map_err(anyhow::Error::msg)?;
-    let outcomes =
-        run_selected("views", args, &list, |o| views_object(o, &cfg, &args.out)).map_err(anyhow::Error::msg)?;
-    Ok(finish(&views_stage(&args.out), args, &list, &outcomes, t)?)
+    run_listed(&views_stage(&args.out), args, |o| views_object(o, &cfg, &args.out)).map_err(anyhow::Error::msg)
 }
 
 /// The prep stage's summary rules: done when `meta.json` exists; topology statistics.
@@ -177,7 +173,6 @@ pub fn views_stage(out: &Path) -> StageDef<'_> {
         stats: Box::new(|_| serde_json::json!({})),
     }
 }
-
 
 /// `rdsr-prep smooth`: one mesh file through a smoothing level (cleaned,
 /// not normalised), written by extension; returns the median filter time.

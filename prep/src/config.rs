@@ -73,10 +73,7 @@ pub const DEFAULT_TOML: &str = include_str!("../../configs/prep.toml");
 impl PrepConfig {
     /// Reads a TOML file; unknown keys and invalid values are errors naming the file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        let c: Self = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        c.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        Ok(c)
+        rdsr_formats::toml_file::load_toml(path, Self::validate).map_err(anyhow::Error::msg)
     }
 
     /// Loads `path` or the built-in defaults.

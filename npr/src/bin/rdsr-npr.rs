@@ -4,7 +4,7 @@
 //! camera JSON; `curvature` writes a mesh's per-vertex curvature.
 
 use clap::{Parser, Subcommand};
-use rdsr_formats::stage::{finish, run_selected, summary_from_disk, ObjectList, RunArgs, StageDef, SummaryArgs};
+use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
 use rdsr_npr::config::NprConfig;
 use rdsr_npr::samples::sketches_path;
 use rdsr_npr::sketch::Lines;
@@ -74,14 +74,11 @@ fn main() {
 fn run() -> anyhow::Result<i32> {
     match Cli::parse().cmd {
         Cmd::Run { args } => {
-            let t = Instant::now();
             let cfg = NprConfig::load_or_default(args.config.as_deref())?;
-            let list = ObjectList::read(&args.out).map_err(anyhow::Error::msg)?;
-            let outcomes = run_selected("sketches", &args, &list, |o| {
+            run_listed(&stage(&args.out), &args, |o| {
                 sketch_object(o, &args.out, &cfg).map(|_| ()).map_err(|e| format!("{e:#}"))
             })
-            .map_err(anyhow::Error::msg)?;
-            Ok(finish(&stage(&args.out), &args, &list, &outcomes, t)?)
+            .map_err(anyhow::Error::msg)
         }
         Cmd::Summary(a) => summary_from_disk(&stage(&a.out), &a).map_err(anyhow::Error::msg),
         Cmd::Draw { mesh, camera, out, lines, svg, config, repeat } => {

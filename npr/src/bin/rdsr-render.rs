@@ -3,11 +3,10 @@
 //! stage made them), as one WebDataset shard; then the collection manifest.
 
 use clap::{Parser, Subcommand};
-use rdsr_formats::stage::{finish, run_selected, summary_from_disk, ObjectList, RunArgs, StageDef, SummaryArgs};
+use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
 use rdsr_npr::samples::{render_object, shard_path};
 use rdsr_prep::config::PrepConfig;
 use std::path::PathBuf;
-use std::time::Instant;
 
 #[derive(Parser)]
 #[command(version, about = "Render the shards of every prepared object (normal maps, depth, masks, silhouettes)")]
@@ -49,15 +48,10 @@ fn main() {
 
 fn run() -> anyhow::Result<i32> {
     match Cli::parse().cmd {
-        Cmd::Run { args } => {
-            let t = Instant::now();
-            let list = ObjectList::read(&args.out).map_err(anyhow::Error::msg)?;
-            let outcomes = run_selected("render", &args, &list, |o| {
-                render_object(o, &args.out).map(|_| ()).map_err(|e| format!("{e:#}"))
-            })
-            .map_err(anyhow::Error::msg)?;
-            Ok(finish(&stage(&args.out), &args, &list, &outcomes, t)?)
-        }
+        Cmd::Run { args } => run_listed(&stage(&args.out), &args, |o| {
+            render_object(o, &args.out).map(|_| ()).map_err(|e| format!("{e:#}"))
+        })
+        .map_err(anyhow::Error::msg),
         Cmd::Manifest { out, config } => {
             let cfg = PrepConfig::load_or_default(config.as_deref())?;
             let m = rdsr_npr::manifest::write_manifest(&out, serde_json::to_value(&cfg)?)?;
