@@ -73,6 +73,7 @@ pub fn on_edge(field: &[f64], edge: (u32, u32), t: f64) -> f64 {
 /// measured from the corner with the lower node, so both faces of an edge
 /// compute the same point bit for bit. `None` when nothing is left.
 pub fn zero_segment(mesh: &Mesh, kind: LineKind, f: usize, zero: &Corners, keep: &[[f64; 3]]) -> Option<Segment> {
+    debug_assert!(keep.len() <= 4, "at most 4 clipping fields");
     let pos = zero.values.map(|x| x >= 0.0);
     if pos[0] == pos[1] && pos[1] == pos[2] {
         return None;

@@ -30,10 +30,12 @@ enum Cmd {
     Summary(SummaryArgs),
     /// Draw one mesh (OFF/OBJ/PLY, its own coordinates) seen by a camera into a binary PNG (255 line on 0).
     Draw {
+        /// The mesh, drawn in its own coordinates.
         mesh: PathBuf,
         /// Camera JSON: {"position":[x,y,z],"target":[x,y,z],"up":[x,y,z],"fov_y_deg":f,"width":w,"height":h}.
         #[arg(long)]
         camera: PathBuf,
+        /// Output PNG (L8: 255 on lines, 0 elsewhere).
         #[arg(long)]
         out: PathBuf,
         #[arg(long, value_enum, default_value = "all")]
@@ -51,6 +53,7 @@ enum Cmd {
     /// Write the per-vertex curvature (k1, k2, directions, derivative tensor) of a mesh as JSON.
     Curvature {
         mesh: PathBuf,
+        /// Output JSON: the cleaned mesh and per-vertex normals, point areas, k1 >= k2, directions, derivative tensor.
         #[arg(long)]
         out: PathBuf,
         #[arg(long)]
