@@ -1,6 +1,6 @@
 """Benchmark of the NPR (sketch) stage; run from the repository root:
 
-    .venv/bin/python tests/bench/npr_bench.py [--skip-full] [--full-cap SECONDS] [--no-install]
+    .venv/bin/python tests/bench/npr_bench.py [--skip-full] [--full-cap SECONDS] [--no-install] [--objects ID...]
 
 Writes tests/bench/results/npr.md (overwritten) and its contact sheet
 tests/bench/results/npr-sheet.png with
@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
+from scipy.ndimage import binary_erosion, distance_transform_edt
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchlib import TIME, cpu_and_memory, git_revision, load, tail, timed  # noqa: E402
@@ -66,6 +67,8 @@ WHOLE_RUNS = 3  # whole-process runs of `rdsr-npr draw` per image (median)
 FS_WHOLE_OBJECTS = 6  # objects whose first camera gets a whole-process Blender run (each a few seconds)
 CAMERA_VIEWS = (1, 13, 25)  # viewpoints 0, 1, 2; up 0; object scale 1.0 (views = (viewpoint*4+up)*3+scale)
 SHEET_OBJECTS = ("human-9", "airplane-74", "octopus-125", "teddy-175", "bust-309", "fourleg-398")
+SOLID = np.ones((3, 3), bool)
+SOLID_MANY = 20  # a sketch with this many solid pixels has a filled area
 TOLERANCE_PX = 1.5  # agreement: a line pixel counts as matched within this distance of the other's lines
 
 
@@ -161,8 +164,11 @@ def prepare(bins, collection, out, logdir, name):
 
 
 def count_sketches(out):
-    """Decodes every sketch PNG of OUT/sketches/*.tar: counts, empties, line pixels, bad images."""
+    """Decodes every sketch PNG of OUT/sketches/*.tar: counts, empties, line pixels, bad images, and
+    dense areas: "solid" pixels, line pixels whose 3x3 neighbourhood is all line (a 1.25 px line has
+    none but where lines cross or run side by side)."""
     n = 0
+    solid = {}  # object -> solid pixel counts of its sketches
     empty = []
     bad = []
     pixels = []
@@ -185,10 +191,11 @@ def count_sketches(out):
                     bad.append(m.name)
                 k = int((a > 0).sum())
                 pixels.append(k)
+                solid.setdefault(tar.stem, []).append(int(binary_erosion(a > 0, SOLID).sum()))
                 if k == 0:
                     empty.append(m.name)
                     per_level[lv][1] += 1
-    return {"tars": len(tars), "sketches": n, "empty": empty, "bad": bad, "pixels": pixels,
+    return {"tars": len(tars), "sketches": n, "empty": empty, "bad": bad, "pixels": pixels, "solid": solid,
             "per_level": per_level, "json_empty": json_empty}
 
 
@@ -276,6 +283,17 @@ def report_full(b):
             by_obj[name.split("_l")[0]] = by_obj.get(name.split("_l")[0], 0) + 1
         worst = sorted(by_obj.items(), key=lambda kv: -kv[1])[:10]
         L.append("Empty sketches by object (most first): " + ", ".join(f"{k} {v}" for k, v in worst) + ".")
+    solid = c["solid"]
+    many = {o: sum(x >= SOLID_MANY for x in v) for o, v in solid.items()}
+    allv = np.array([x for v in solid.values() for x in v] or [0])
+    worst = sorted(many.items(), key=lambda kv: (-kv[1], kv[0]))[:12]
+    L.append(f"Dense areas: {sum(many.values())} sketches ({100 * sum(many.values()) / max(len(allv), 1):.1f}%) "
+             f"of {sum(1 for v in many.values() if v)} objects have >= {SOLID_MANY} solid pixels (line pixels whose "
+             f"3x3 neighbourhood is all line; median over all sketches {np.median(allv):.0f}, max {allv.max()}); "
+             "most affected objects (sketches of 108): " + ", ".join(f"{o} {k}" for o, k in worst if k) + ". "
+             "Two kinds, to tell apart on the images: thin parts whose two contours merge into one thick line "
+             "(chair legs, glasses frames, tentacles: expected at 128x128), and runs of closely spaced parallel "
+             "lines that fill an area (suggestive contours on corrugated or finely tessellated parts).")
     L.append(f"Load average before / after: {b['load_before']} / {b['load_after']}.")
     return L
 
@@ -290,7 +308,7 @@ def write_off(path, v, f):
         fh.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
 
 
-def images_for(out, work):
+def images_for(out, work, only=None):
     """One OFF per psb-sample object (its level 0, written from the level PLY so
     both programs read the same text) and its cameras (CAMERA_VIEWS; object
     scale 1.0, so the mesh's own coordinates are the world's)."""
@@ -299,6 +317,8 @@ def images_for(out, work):
     jobs = []
     for o in json.loads((out / "objects.json").read_text())["objects"]:
         obj = o["object"]
+        if only and obj not in only:
+            continue
         v, f, _ = read_ply(out / "prep" / obj / "level0.ply")
         off = d / f"{obj}.off"
         write_off(off, v, f)
@@ -315,25 +335,32 @@ def images_for(out, work):
 DRAW_MS = re.compile(r"([\d.]+) ms \(median of (\d+)\)")
 
 
-def ours_times(bins, cfg, jobs, work, logdir):
+def ours_times(bins, cfg, jobs, work, logdir, fast):
+    """Ours per image, writing the PNG into `fast` (tmpfs when there is one:
+    every draw ends with an fdatasync of its PNG, which costs milliseconds on
+    a disk and nothing on tmpfs; Freestyle's figure excludes saving), and once
+    more into the work folder (on disk) for the `PNG on disk` column."""
     d = work / "b-ours"
     d.mkdir()
     for k, j in enumerate(jobs):
         png = d / f"{j['object']}-v{j['view']:02d}.png"
-        base = [bins / "rdsr-npr", "draw", j["mesh"], "--camera", j["camera"], "--out", png, "--config", cfg]
-        r = timed(base + ["--repeat", REPEAT_OURS], logdir / "b-ours.log", cwd=ROOT)
-        text = (logdir / "b-ours.log").read_text()
-        m = DRAW_MS.search(text)
-        if r["rc"] != 0 or not m:
-            raise RuntimeError(f"rdsr-npr draw on {j['object']} exited {r['rc']}:\n{text[-2000:]}")
-        j["ours_s"] = float(m.group(1)) / 1e3
-        j["ours_cpu_per"] = (r["user"] + r["sys"]) / REPEAT_OURS  # includes one process start per REPEAT_OURS
-        whole = [timed(base, logdir / "b-ours-whole.log", cwd=ROOT) for _ in range(WHOLE_RUNS)]
+        fast_png = fast / png.name
+        cmd = [bins / "rdsr-npr", "draw", j["mesh"], "--camera", j["camera"], "--config", cfg]
+        for key, target in (("ours_s", fast_png), ("ours_disk_s", png)):
+            r = timed(cmd + ["--out", target, "--repeat", REPEAT_OURS], logdir / "b-ours.log", cwd=ROOT)
+            text = (logdir / "b-ours.log").read_text()
+            m = DRAW_MS.search(text)
+            if r["rc"] != 0 or not m:
+                raise RuntimeError(f"rdsr-npr draw on {j['object']} exited {r['rc']}:\n{text[-2000:]}")
+            j[key] = float(m.group(1)) / 1e3
+            if key == "ours_s":
+                j["ours_cpu_per"] = (r["user"] + r["sys"]) / REPEAT_OURS  # one process start per REPEAT_OURS
+        whole = [timed(cmd + ["--out", fast_png], logdir / "b-ours-whole.log", cwd=ROOT) for _ in range(WHOLE_RUNS)]
         j["ours_whole_s"] = statistics.median(w["wall"] for w in whole)
         j["ours_png"] = str(png)
         if k % 10 == 0:
-            log(f"b: ours {k + 1}/{len(jobs)} {j['object']} v{j['view']}: {ms(j['ours_s'])} ms, "
-                f"whole {ms(j['ours_whole_s'])} ms")
+            log(f"b: ours {k + 1}/{len(jobs)} {j['object']} v{j['view']}: {ms(j['ours_s'])} ms "
+                f"({ms(j['ours_disk_s'])} ms with the PNG on disk), whole {ms(j['ours_whole_s'])} ms")
 
 
 def blender_cmd(blender, jobs_file, times_file, *extra):
@@ -392,7 +419,6 @@ def lines_of(path, freestyle):
 
 def agreement(ours, fs):
     """Share of each drawing's line pixels within TOLERANCE_PX of the other's."""
-    from scipy.ndimage import distance_transform_edt
     if not ours.any() or not fs.any():
         return float("nan"), float("nan")
     d_fs = distance_transform_edt(~fs)
@@ -400,23 +426,40 @@ def agreement(ours, fs):
     return float((d_fs[ours] <= TOLERANCE_PX).mean()), float((d_ours[fs] <= TOLERANCE_PX).mean())
 
 
-def bench_per_image(bins, cfg, blender, work, logdir):
+def fast_folder(work):
+    """A folder on tmpfs (/dev/shm) when there is one, else in work; and its kind."""
+    shm = Path("/dev/shm")
+    if shm.is_dir() and os.access(shm, os.W_OK):
+        return Path(tempfile.mkdtemp(prefix="rdsr-npr-bench-", dir=shm)), "tmpfs (/dev/shm)"
+    d = work / "b-fast"
+    d.mkdir()
+    return d, "the work folder (no writable /dev/shm)"
+
+
+def bench_per_image(bins, cfg, blender, work, logdir, only=None):
     if not blender:
         raise RuntimeError("blender not found (Debian package `blender`; run as root or drop --no-install)")
     out = work / "b"
     log(f"b: prep + views of {PSB_SAMPLE} -> {out} (untimed)")
     prepare(bins, PSB_SAMPLE, out, logdir, "b")
-    jobs = images_for(out, work)
+    jobs = images_for(out, work, only)
+    if not jobs:
+        raise RuntimeError(f"no psb-sample object matches --objects {' '.join(only or [])}")
     load0 = load()
-    ours_times(bins, cfg, jobs, work, logdir)
+    fast, fast_kind = fast_folder(work)
+    try:
+        ours_times(bins, cfg, jobs, work, logdir, fast)
+    finally:
+        shutil.rmtree(fast, ignore_errors=True)
     res = freestyle_times(blender, jobs, work, logdir)
     for j in jobs:
         o, f = lines_of(j["ours_png"], False), lines_of(j["fs_png"], True)
         j["ours_px"], j["fs_px"] = int(o.sum()), int(f.sum())
+        j["ours_solid"], j["fs_solid"] = (int(binary_erosion(x, SOLID).sum()) for x in (o, f))
         j["prec"], j["rec"] = agreement(o, f)
         j["ratio"] = j["fs_s"] / j["ours_s"]
     return {"jobs": jobs, "blender": res["fs"]["blender"], "load_before": load0, "load_after": load(),
-            "fs_process": res["fs_process"]}
+            "fs_process": res["fs_process"], "fast_kind": fast_kind}
 
 
 def report_per_image(b):
@@ -439,8 +482,10 @@ def report_per_image(b):
         "",
         f"* **Ours**: `rdsr-npr draw MESH --camera CAM --out PNG --config configs/npr.toml --repeat {REPEAT_OURS}`, "
         "the median it prints: one whole drawing per repetition, from reading the mesh through curvature, BVH, "
-        "lines, visibility and raster to writing the PNG (no process start). *Whole process*: wall time of the "
-        f"same command with `--repeat 1` (median of {WHOLE_RUNS} runs).",
+        "lines, visibility and raster to writing the PNG (no process start), the PNG written to "
+        f"{b['fast_kind']}; *PNG on disk*: the same with the PNG in the work folder (each draw ends with an "
+        "fdatasync of its PNG: milliseconds on this disk). *Whole process*: wall time of the first command with "
+        f"`--repeat 1` (median of {WHOLE_RUNS} runs).",
         f"* **Freestyle** ({b['blender']}, `tests/bench/freestyle_render.py`, headless `blender -b`): parameter "
         "editor, one line set, visible silhouette + suggestive contour edges (`use_suggestive_contours`, "
         "`use_smoothness` on a smooth-shaded mesh, sphere radius 1.0 and kr derivative epsilon 0.0: Blender's "
@@ -452,28 +497,33 @@ def report_per_image(b):
         "warm-up render per Blender process (Cycles' kernel loading); it rebuilds Freestyle's view map every "
         "time, as ours recomputes curvature every time. *Cycles alone*: the same with Freestyle off. *Whole "
         f"process*: one `blender -b ...` per image for the first camera of {FS_WHOLE_OBJECTS} objects.",
-        "* Both use all cores. ratio = Freestyle per image / ours per image (> 1: ours faster). Agreement "
-        f"(1-pixel tolerance, {TOLERANCE_PX} px): the share of our line pixels within {TOLERANCE_PX} px of a "
-        "Freestyle line pixel (ours in FS), and the converse (FS in ours).",
+        "* Both may use all cores (ours: rayon in parts of the drawing; Blender: Cycles' render threads, "
+        "Freestyle's view map is single-threaded). ratio = Freestyle per image / ours per image (> 1: ours faster). Agreement "
+        f"(tolerance {TOLERANCE_PX} px): the share of our line pixels within {TOLERANCE_PX} px of a "
+        "Freestyle line pixel (ours in FS), and the converse (FS in ours). Solid px: line pixels whose 3x3 "
+        "neighbourhood is all line (dense areas; see section a).",
         "",
-        "| object | faces | ours ms | ours whole-process ms | Freestyle ms | of which Cycles alone ms | ratio "
-        "| Freestyle whole-process ms | ours px | FS px | ours in FS | FS in ours |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| object | faces | ours ms | ours ms, PNG on disk | ours whole-process ms | Freestyle ms "
+        "| of which Cycles alone ms | ratio | Freestyle whole-process ms | ours px | FS px | ours in FS "
+        "| FS in ours | solid px ours / FS |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for o in objs:
         sel = [j for j in jobs if j["object"] == o]
         fw = [j["fs_whole_s"] for j in sel if "fs_whole_s" in j]
-        L.append(f"| {o} | {sel[0]['faces']} | {ms(med('ours_s', sel))} | {ms(med('ours_whole_s', sel))} "
+        L.append(f"| {o} | {sel[0]['faces']} | {ms(med('ours_s', sel))} | {ms(med('ours_disk_s', sel))} "
+                 f"| {ms(med('ours_whole_s', sel))} "
                  f"| {ms(med('fs_s', sel))} | {ms(med('cycles_s', sel))} | {med('ratio', sel):.1f} "
                  f"| {ms(fw[0]) if fw else '-'} | {med('ours_px', sel):.0f} | {med('fs_px', sel):.0f} "
-                 f"| {med('prec', sel):.2f} | {med('rec', sel):.2f} |")
+                 f"| {med('prec', sel):.2f} | {med('rec', sel):.2f} "
+                 f"| {med('ours_solid', sel):.0f} / {med('fs_solid', sel):.0f} |")
     ratio = med("ratio")
     L += [
         "",
         "(per object: medians over its cameras)",
         "",
         f"**Median over the {len(jobs)} images: ours {ms(med('ours_s'))} ms per image "
-        f"(whole process {ms(med('ours_whole_s'))} ms), Freestyle {ms(med('fs_s'))} ms per image (Cycles alone "
+        f"(PNG on disk {ms(med('ours_disk_s'))} ms; whole process {ms(med('ours_whole_s'))} ms), Freestyle {ms(med('fs_s'))} ms per image (Cycles alone "
         f"{ms(med('cycles_s'))} ms; whole process {ms(med('fs_whole_s', whole))} ms over {len(whole)} runs); "
         f"median ratio {ratio:.1f} (goal >= {GOAL_RATIO:.0f}: {'met' if ratio >= GOAL_RATIO else 'NOT met'}); "
         f"whole process against whole process: {med('fs_whole_s', whole) / med('ours_whole_s', whole):.0f}x.** "
@@ -546,6 +596,8 @@ def main():
     ap.add_argument("--full-cap", type=float, default=float(os.environ.get("RDSR_BENCH_FULL_CAP", 1800)),
                     help="stop the full run after this many seconds and extrapolate (0: no cap)")
     ap.add_argument("--no-install", action="store_true", help="never apt-get install blender")
+    ap.add_argument("--objects", nargs="+", metavar="ID",
+                    help="section b only on these psb-sample objects (e.g. human-9; default: all 19)")
     args = ap.parse_args()
     for p in (PSB_SAMPLE, PSB_ZIP):
         if not p.exists():
@@ -561,7 +613,7 @@ def main():
         per_image = None
         # b first: its figures are short, so a long or failing a does not cost them.
         try:
-            per_image = bench_per_image(bins, cfg, blender, work, logdir)
+            per_image = bench_per_image(bins, cfg, blender, work, logdir, args.objects)
             body_b = report_per_image(per_image)
         except Exception:
             log("b FAILED")

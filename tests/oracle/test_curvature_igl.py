@@ -15,8 +15,9 @@ estimate is a 1-ring one (per-face fits averaged over the faces around a
 vertex). On coarse meshes with thin parts (the octopus's tentacles, the
 bird's wings, the four-legged animal's legs), a 5-ring reaches across the
 part and the fit no longer describes the surface near the vertex, so the
-assertions use `radius=2` (the smallest ring of a stable fit); the default
-is printed next to it. A third, independent estimate, the cotangent
+assertions use `radius=2` (the 2-ring, the smallest libigl
+accepts: it raises smaller values to 2 with a warning); the default is
+printed next to it. A third, independent estimate, the cotangent
 Laplacian's mean curvature (`igl.cotmatrix`, Voronoi `igl.massmatrix`: the
 1-ring mean-curvature normal), says how well two unrelated estimators can
 agree on each mesh at all: on meshes with slivers (the bearing's
@@ -50,9 +51,11 @@ from conftest import PSB_SAMPLE, need, run
 
 RADIUS = 2  # libigl ring size used for the assertions (see the module docstring)
 SIGN_QUANTILE = 0.10
-# Limits chosen from the measured figures (tests/bench README, report of the
-# test's introduction) with margin: measured min rho 0.62 (bearing 353),
-# median 0.99; sign share min 0.72 (353), median 1.00; direction min 0.98.
+# Limits: the figures measured when this test was written (rdsr-npr of
+# 2026-12-12, printed by the test: pytest -s), with margin: rho min 0.62
+# (bearing 353), median 0.99; sign share min 0.72 (353), median 1.00;
+# rho(Laplacian, igl) - rho(ours, igl) at most 0.01 (octopus 125);
+# direction min 0.98 (bird 257).
 MIN_RHO = 0.55
 MIN_MEDIAN_RHO = 0.95
 MIN_SIGN = 0.65

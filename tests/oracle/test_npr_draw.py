@@ -224,8 +224,10 @@ def bad_cameras(tmp, good):
 def refuse(tmp, mesh, camera, blamed):
     out_dir = tmp / f"out-{Path(mesh).name}-{Path(camera).name}"
     out_dir.mkdir()
-    p = run("rdsr-npr", "draw", mesh, "--camera", camera, "--out", out_dir / "o.png", "--svg", out_dir / "o.svg",
-            check=False)
+    # The SVG goes to a folder that does not exist yet: draw creates it for a good
+    # drawing, and must not leave it behind for a refused one.
+    p = run("rdsr-npr", "draw", mesh, "--camera", camera, "--out", out_dir / "o.png", "--svg",
+            out_dir / "svg" / "o.svg", check=False)
     msg = p.stdout + p.stderr
     assert p.returncode != 0, (mesh, camera, msg)
     assert str(blamed) in msg or Path(blamed).name in msg, (blamed, msg)
