@@ -240,7 +240,7 @@ pub struct RunArgs {
     /// Output folder (DESIGN.md section 1 layout).
     #[arg(long, default_value = "build")]
     pub out: PathBuf,
-    /// Configuration file (default: the built-in configs/prep.toml).
+    /// Configuration file (default: the stage's built-in one, configs/prep.toml or configs/npr.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Process only these objects (repeatable); default all listed objects.

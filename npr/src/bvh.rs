@@ -35,8 +35,19 @@ fn v3(p: DVec3) -> Vec3A {
 }
 
 impl MeshBvh {
-    /// Builds the hierarchy (single precision, like the renderers we compare with).
+    /// Builds the hierarchy (single precision, like the renderers we compare
+    /// with), at a quality worth it for a ray per pixel.
     pub fn new(mesh: &Mesh) -> Self {
+        Self::with_params(mesh, BvhBuildParams::medium_build())
+    }
+
+    /// A quicker build for a few thousand rays (line visibility), where
+    /// build time dominates trace time.
+    pub fn for_few_rays(mesh: &Mesh) -> Self {
+        Self::with_params(mesh, BvhBuildParams::fastest_build())
+    }
+
+    fn with_params(mesh: &Mesh, params: BvhBuildParams) -> Self {
         let tris: Vec<Triangle> = (0..mesh.faces.len())
             .map(|f| {
                 let [a, b, c] = mesh.corners(f);
@@ -44,7 +55,7 @@ impl MeshBvh {
             })
             .collect();
         let bvh =
-            obvhs::bvh2::builder::build_bvh2_from_tris(&tris, BvhBuildParams::medium_build(), &mut Default::default());
+            obvhs::bvh2::builder::build_bvh2_from_tris(&tris, params, &mut Default::default());
         let faces: Vec<u32> = bvh.primitive_indices.clone();
         let tris = faces.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
         Self { bvh, tris, faces }

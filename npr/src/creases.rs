@@ -10,7 +10,6 @@
 use crate::curvature::max_weight;
 use glam::DVec3;
 use rdsr_formats::Mesh;
-use std::collections::HashMap;
 
 /// A sharp manifold edge and its two faces.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,32 +56,55 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
 pub fn creases(mesh: &Mesh, angle_deg: f64) -> Creases {
     let nf = mesh.faces.len();
     let face_normal: Vec<DVec3> = (0..nf).map(|f| mesh.face_cross(f).try_normalize().unwrap_or(DVec3::ZERO)).collect();
-    let mut edge_faces: HashMap<(u32, u32), Vec<(u32, usize, usize)>> = HashMap::with_capacity(nf * 3 / 2);
+    // Edges bucketed by their lower vertex (a counting sort, O(F)): entry
+    // (higher vertex, face, corner at lo, corner at hi).
+    let nv = mesh.positions.len();
+    let mut start = vec![0u32; nv + 1];
+    for c in &mesh.faces {
+        for k in 0..3 {
+            start[c[k].min(c[(k + 1) % 3]) as usize + 1] += 1;
+        }
+    }
+    for v in 0..nv {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut entries = vec![(0u32, 0u32, 0u8, 0u8); 3 * nf];
     for (f, c) in mesh.faces.iter().enumerate() {
         for k in 0..3 {
             let (i, j) = (k, (k + 1) % 3);
-            let (a, b) = (c[i], c[j]);
-            let (key, ca, cb) = if a < b { ((a, b), i, j) } else { ((b, a), j, i) };
-            edge_faces.entry(key).or_default().push((f as u32, ca, cb));
+            let (lo, hi, ci, cj) = if c[i] < c[j] { (c[i], c[j], i, j) } else { (c[j], c[i], j, i) };
+            let slot = &mut fill[lo as usize];
+            entries[*slot as usize] = (hi, f as u32, ci as u8, cj as u8);
+            *slot += 1;
         }
     }
     let cos_limit = angle_deg.to_radians().cos();
     let mut parent: Vec<u32> = (0..3 * nf as u32).collect();
     let mut edges = Vec::new();
-    let mut keys: Vec<(u32, u32)> = edge_faces.keys().copied().collect();
-    keys.sort_unstable();
-    for key in keys {
-        let list = &edge_faces[&key];
-        let [(f, fa, fb), (g, ga, gb)] = list.as_slice() else { continue };
-        let (nf_, ng) = (face_normal[*f as usize], face_normal[*g as usize]);
-        if nf_ == DVec3::ZERO || ng == DVec3::ZERO {
-            continue;
-        }
-        if nf_.dot(ng) < cos_limit {
-            edges.push(CreaseEdge { a: key.0, b: key.1, faces: [*f, *g] });
-        } else {
-            union(&mut parent, 3 * f + *fa as u32, 3 * g + *ga as u32);
-            union(&mut parent, 3 * f + *fb as u32, 3 * g + *gb as u32);
+    for lo in 0..nv {
+        let bucket = &mut entries[start[lo] as usize..start[lo + 1] as usize];
+        bucket.sort_unstable();
+        let mut i = 0;
+        while i < bucket.len() {
+            let mut j = i + 1;
+            while j < bucket.len() && bucket[j].0 == bucket[i].0 {
+                j += 1;
+            }
+            // Exactly two faces: a manifold edge (boundary and non-manifold edges separate fans).
+            if j - i == 2 {
+                let ((hi, f, fa, fb), (_, g, ga, gb)) = (bucket[i], bucket[i + 1]);
+                let (nf_, ng) = (face_normal[f as usize], face_normal[g as usize]);
+                if nf_ != DVec3::ZERO && ng != DVec3::ZERO {
+                    if nf_.dot(ng) < cos_limit {
+                        edges.push(CreaseEdge { a: lo as u32, b: hi, faces: [f, g] });
+                    } else {
+                        union(&mut parent, 3 * f + fa as u32, 3 * g + ga as u32);
+                        union(&mut parent, 3 * f + fb as u32, 3 * g + gb as u32);
+                    }
+                }
+            }
+            i = j;
         }
     }
     let mut id = vec![u32::MAX; 3 * nf];

@@ -11,7 +11,6 @@
 //! radius r has k1 = k2 = 1/r), as in rtsc. `k1 >= k2`.
 
 use glam::DVec3;
-use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use rayon::prelude::*;
 use rdsr_formats::Mesh;
 use serde::Serialize;
@@ -194,48 +193,63 @@ impl FaceFrame {
     }
 }
 
+/// Solves the symmetric tridiagonal system with diagonal `d`, off-diagonal
+/// `e` (the same value on every off-diagonal, as both fits below have) and
+/// right side `r` by LDL^T elimination; `None` when it is (near) singular.
+/// Both normal-equation matrices of Rusinkiewicz's fits are tridiagonal,
+/// which makes this several times cheaper than a general solver.
+fn solve_tridiagonal<const N: usize>(d: [f64; N], e: f64, r: [f64; N]) -> Option<[f64; N]> {
+    let scale = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let (mut p, mut z) = ([0.0; N], [0.0; N]);
+    for i in 0..N {
+        let (pi, zi) = if i == 0 { (d[0], r[0]) } else { (d[i] - e * e / p[i - 1], r[i] - e * z[i - 1] / p[i - 1]) };
+        if !(pi > 1e-12 * scale) {
+            return None;
+        }
+        (p[i], z[i]) = (pi, zi);
+    }
+    let mut x = [0.0; N];
+    for i in (0..N).rev() {
+        x[i] = if i + 1 == N { z[i] / p[i] } else { (z[i] - e * x[i + 1]) / p[i] };
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
 /// Least-squares second fundamental form `(e, f, g)` of one face from the
-/// normal differences along its edges (Rusinkiewicz Eq. 3-4).
+/// normal differences along its edges (Rusinkiewicz Eq. 3-4). The rows are
+/// `[u, v, 0] -> dn.t` and `[0, u, v] -> dn.b` for each edge `(u, v)`.
 fn fit_second_form(fr: &FaceFrame, n: [DVec3; 3]) -> Option<[f64; 3]> {
-    let mut m = Matrix3::zeros();
-    let mut r = Vector3::zeros();
+    let (mut uu, mut uv, mut vv) = (0.0, 0.0, 0.0);
+    let mut r = [0.0; 3];
     for &((u, v), from, to) in &fr.edges {
         let (dt, db) = fr.coords(n[to] - n[from]);
-        // Rows [u, v, 0] -> dt and [0, u, v] -> db.
-        m[(0, 0)] += u * u;
-        m[(0, 1)] += u * v;
-        m[(1, 1)] += u * u + v * v;
-        m[(1, 2)] += u * v;
-        m[(2, 2)] += v * v;
+        uu += u * u;
+        uv += u * v;
+        vv += v * v;
         r[0] += u * dt;
         r[1] += v * dt + u * db;
         r[2] += v * db;
     }
-    m[(1, 0)] = m[(0, 1)];
-    m[(2, 1)] = m[(1, 2)];
-    let x = m.cholesky()?.solve(&r);
-    x.iter().all(|v: &f64| v.is_finite()).then(|| [x[0], x[1], x[2]])
+    solve_tridiagonal([uu, uu + vv, vv], uv, r)
 }
 
 /// Least-squares derivative tensor `[a, b, c, d]` of one face from the
-/// differences of the corner curvature tensors (in face coordinates) along its edges (Sec. 4).
+/// differences of the corner curvature tensors (in face coordinates) along
+/// its edges (Sec. 4): rows `[u v 0 0] -> dE`, `[0 u v 0] -> dF`, `[0 0 u v] -> dG`.
 fn fit_derivative(fr: &FaceFrame, ii: [[f64; 3]; 3]) -> Option<[f64; 4]> {
-    let mut m = Matrix4::zeros();
-    let mut r = Vector4::zeros();
+    let (mut uu, mut uv, mut vv) = (0.0, 0.0, 0.0);
+    let mut r = [0.0; 4];
     for &((u, v), from, to) in &fr.edges {
-        let d = [ii[to][0] - ii[from][0], ii[to][1] - ii[from][1], ii[to][2] - ii[from][2]];
-        // Rows [u v 0 0] -> dE, [0 u v 0] -> dF, [0 0 u v] -> dG.
+        uu += u * u;
+        uv += u * v;
+        vv += v * v;
         for k in 0..3 {
-            m[(k, k)] += u * u;
-            m[(k, k + 1)] += u * v;
-            m[(k + 1, k)] += u * v;
-            m[(k + 1, k + 1)] += v * v;
-            r[k] += u * d[k];
-            r[k + 1] += v * d[k];
+            let d = ii[to][k] - ii[from][k];
+            r[k] += u * d;
+            r[k + 1] += v * d;
         }
     }
-    let x = m.cholesky()?.solve(&r);
-    x.iter().all(|v: &f64| v.is_finite()).then(|| [x[0], x[1], x[2], x[3]])
+    solve_tridiagonal([uu, uu + vv, uu + vv, vv], uv, r)
 }
 
 impl Curvature {
@@ -248,12 +262,13 @@ impl Curvature {
             .map(|n| if n.is_finite() && n.length_squared() > 0.25 { n.normalize() } else { DVec3::ZERO })
             .collect();
         let frames: Vec<Option<FaceFrame>> =
-            (0..mesh.faces.len()).into_par_iter().map(|f| FaceFrame::new(mesh.corners(f))).collect();
+            (0..mesh.faces.len()).into_par_iter().with_min_len(2048).map(|f| FaceFrame::new(mesh.corners(f))).collect();
         report.degenerate_faces = frames.iter().filter(|f| f.is_none()).count();
         let usable =
             |f: usize| frames[f].is_some() && mesh.faces[f].iter().all(|&v| normals[v as usize] != DVec3::ZERO);
         let areas: Vec<[f64; 3]> = (0..mesh.faces.len())
             .into_par_iter()
+            .with_min_len(2048)
             .map(|f| if frames[f].is_some() { corner_areas(mesh.corners(f)) } else { [0.0; 3] })
             .collect();
         let mut point_areas = vec![0.0; nv];
@@ -270,6 +285,7 @@ impl Curvature {
         // Second fundamental form per face, rotated into each corner's frame.
         let per_face: Vec<Option<[[f64; 3]; 3]>> = (0..mesh.faces.len())
             .into_par_iter()
+            .with_min_len(1024)
             .map(|f| {
                 if !usable(f) {
                     return None;
@@ -330,6 +346,7 @@ impl Curvature {
         // Derivative tensor per face, rotated into each corner's principal frame.
         let per_face: Vec<Option<[[f64; 4]; 3]>> = (0..mesh.faces.len())
             .into_par_iter()
+            .with_min_len(1024)
             .map(|f| {
                 let c = mesh.faces[f].map(|v| v as usize);
                 if !usable(f) || !c.iter().all(|&v| good[v]) {
@@ -402,6 +419,18 @@ impl Curvature {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tridiagonal_solve_matches_the_system() {
+        let (d, e, r) = ([4.0, 5.0, 6.0, 3.0], 1.5, [1.0, -2.0, 0.5, 3.0]);
+        let x = solve_tridiagonal(d, e, r).unwrap();
+        for i in 0..4 {
+            let left = if i > 0 { e * x[i - 1] } else { 0.0 };
+            let right = if i < 3 { e * x[i + 1] } else { 0.0 };
+            assert!((left + d[i] * x[i] + right - r[i]).abs() < 1e-12);
+        }
+        assert!(solve_tridiagonal([1.0, 2.0, 1.0], 1.0, [1.0; 3]).is_none(), "singular");
+    }
 
     #[test]
     fn eigen2_orders_and_diagonalises() {

@@ -11,6 +11,7 @@ use rdsr_formats::png::encode_l8;
 use rdsr_formats::{Camera, Mesh};
 use serde::Serialize;
 use std::path::Path;
+use std::time::Instant;
 
 /// Largest image side `draw` accepts (a typo in a camera file must not allocate gigabytes).
 pub const MAX_SIDE: u32 = 8192;
@@ -38,6 +39,17 @@ pub fn load_camera(path: &Path) -> Result<Camera> {
     Ok(cam)
 }
 
+/// Seconds spent in each phase of one `draw`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct DrawTimes {
+    /// Reading, parsing and cleaning the mesh and the camera.
+    pub read_s: f64,
+    /// Everything the views of a mesh share: normals, curvature, derivative tensor, creases, BVH.
+    pub prepare_s: f64,
+    /// The view itself: fields, lines, visibility, strokes.
+    pub draw_s: f64,
+}
+
 /// Draws `mesh_path` seen by the camera of `camera_path` into `out` (binary
 /// PNG, 255 line on 0) and optionally `svg_out`.
 pub fn draw_files(
@@ -47,17 +59,23 @@ pub fn draw_files(
     svg_out: Option<&Path>,
     lines: Lines,
     cfg: &NprConfig,
-) -> Result<(Drawing, Sketcher)> {
+) -> Result<(Drawing, Sketcher, DrawTimes)> {
+    let t = Instant::now();
     let cam = load_camera(camera_path)?;
     let mesh = load_mesh(mesh_path)?;
+    let read_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
     let sk = Sketcher::new(mesh, cfg);
+    let prepare_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
     let d = sk.draw(&cam, 1.0, lines);
+    let draw_s = t.elapsed().as_secs_f64();
     write_atomic(out, &encode_l8(&d.image, d.width, d.height)).with_context(|| format!("{}", out.display()))?;
     if let Some(p) = svg_out {
         write_atomic(p, svg(&d.polylines, d.width, d.height, cfg.raster.width_px).as_bytes())
             .with_context(|| format!("{}", p.display()))?;
     }
-    Ok((d, sk))
+    Ok((d, sk, DrawTimes { read_s, prepare_s, draw_s }))
 }
 
 /// Per-vertex curvature of a mesh, as `rdsr-npr curvature` writes it.

@@ -105,7 +105,7 @@ impl Sketcher {
             s.feature_size_mult,
             s.feature_size_max,
         );
-        let bvh = MeshBvh::new(&mesh);
+        let bvh = MeshBvh::for_few_rays(&mesh);
         let creases = creases(&mesh, config.contours.crease_angle_deg);
         Self {
             mesh,

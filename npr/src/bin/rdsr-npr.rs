@@ -6,6 +6,7 @@
 use clap::{Parser, Subcommand};
 use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
 use rdsr_npr::config::NprConfig;
+use rdsr_npr::draw::DrawTimes;
 use rdsr_npr::samples::sketches_path;
 use rdsr_npr::sketch::Lines;
 use rdsr_npr::sketches::sketch_object;
@@ -46,7 +47,7 @@ enum Cmd {
         /// NPR configuration (default: the built-in configs/npr.toml).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Draw this many times and report the median time (benchmarks).
+        /// Draw this many times and report the median times of the phases (benchmarks).
         #[arg(long, default_value_t = 1)]
         repeat: usize,
     },
@@ -90,19 +91,27 @@ fn run() -> anyhow::Result<i32> {
             let mut last = None;
             for _ in 0..repeat.max(1) {
                 let t = Instant::now();
-                last = Some(rdsr_npr::draw::draw_files(&mesh, &camera, &out, svg.as_deref(), lines, &cfg)?);
-                times.push(t.elapsed().as_secs_f64());
+                let (d, sk, phases) = rdsr_npr::draw::draw_files(&mesh, &camera, &out, svg.as_deref(), lines, &cfg)?;
+                times.push((t.elapsed().as_secs_f64(), phases));
+                last = Some((d, sk));
             }
-            times.sort_by(f64::total_cmp);
             let (d, sk) = last.expect("at least one run");
+            let median = |f: &dyn Fn(&(f64, DrawTimes)) -> f64| {
+                let mut v: Vec<f64> = times.iter().map(f).collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2] * 1e3
+            };
             let r = sk.report();
             println!(
-                "draw: {} -> {}: {} polylines, {} line pixels, {:.1} ms (median of {}); curvature: {} degenerate faces, {} unfit faces, {} bad vertices",
+                "draw: {} -> {}: {} polylines, {} line pixels; {:.1} ms in all = read {:.1} + prepare {:.1} + draw {:.1} (+ write), medians of {}; curvature: {} degenerate faces, {} unfit faces, {} bad vertices",
                 mesh.display(),
                 out.display(),
                 d.stats.polylines,
                 d.stats.line_pixels,
-                times[times.len() / 2] * 1e3,
+                median(&|t| t.0),
+                median(&|t| t.1.read_s),
+                median(&|t| t.1.prepare_s),
+                median(&|t| t.1.draw_s),
                 times.len(),
                 r.degenerate_faces,
                 r.unfit_faces,
