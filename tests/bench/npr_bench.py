@@ -332,35 +332,43 @@ def images_for(out, work, only=None):
     return jobs
 
 
-DRAW_MS = re.compile(r"([\d.]+) ms \(median of (\d+)\)")
+# "... 55.5 ms in all = read 17.1 + prepare 30.5 + draw 7.9 (+ write), medians of 15 ..."
+DRAW_MS = re.compile(r"([\d.]+) ms in all = read ([\d.]+) \+ prepare ([\d.]+) \+ draw ([\d.]+) \(\+ write\), medians of (\d+)")
 
 
 def ours_times(bins, cfg, jobs, work, logdir, fast):
-    """Ours per image, writing the PNG into `fast` (tmpfs when there is one:
-    every draw ends with an fdatasync of its PNG, which costs milliseconds on
-    a disk and nothing on tmpfs; Freestyle's figure excludes saving), and once
-    more into the work folder (on disk) for the `PNG on disk` column."""
+    """Ours per image, from the phase medians `draw --repeat` prints:
+    `ours_s` = prepare + draw (mesh in memory, every per-mesh computation
+    redone: what Freestyle's render does with the scene loaded), `ours_view_s`
+    = draw alone (one more view of a prepared mesh, as the dataset stage
+    draws its 36 views), `ours_all_s` = read + prepare + draw + writing the PNG
+    into the work folder (on disk; each write ends with an fdatasync)."""
     d = work / "b-ours"
     d.mkdir()
     for k, j in enumerate(jobs):
         png = d / f"{j['object']}-v{j['view']:02d}.png"
         fast_png = fast / png.name
         cmd = [bins / "rdsr-npr", "draw", j["mesh"], "--camera", j["camera"], "--config", cfg]
-        for key, target in (("ours_s", fast_png), ("ours_disk_s", png)):
+        for key, target in (("ours_s", fast_png), ("ours_all_s", png)):
             r = timed(cmd + ["--out", target, "--repeat", REPEAT_OURS], logdir / "b-ours.log", cwd=ROOT)
             text = (logdir / "b-ours.log").read_text()
             m = DRAW_MS.search(text)
             if r["rc"] != 0 or not m:
                 raise RuntimeError(f"rdsr-npr draw on {j['object']} exited {r['rc']}:\n{text[-2000:]}")
-            j[key] = float(m.group(1)) / 1e3
             if key == "ours_s":
+                j["ours_s"] = (float(m.group(3)) + float(m.group(4))) / 1e3
+                j["ours_view_s"] = float(m.group(4)) / 1e3
+                j["ours_read_s"] = float(m.group(2)) / 1e3
                 j["ours_cpu_per"] = (r["user"] + r["sys"]) / REPEAT_OURS  # one process start per REPEAT_OURS
+            else:
+                j["ours_all_s"] = r["wall"] / REPEAT_OURS
         whole = [timed(cmd + ["--out", fast_png], logdir / "b-ours-whole.log", cwd=ROOT) for _ in range(WHOLE_RUNS)]
         j["ours_whole_s"] = statistics.median(w["wall"] for w in whole)
         j["ours_png"] = str(png)
         if k % 10 == 0:
             log(f"b: ours {k + 1}/{len(jobs)} {j['object']} v{j['view']}: {ms(j['ours_s'])} ms "
-                f"({ms(j['ours_disk_s'])} ms with the PNG on disk), whole {ms(j['ours_whole_s'])} ms")
+                f"(view alone {ms(j['ours_view_s'])} ms, with reading and the PNG on disk {ms(j['ours_all_s'])} ms), "
+                f"whole {ms(j['ours_whole_s'])} ms")
 
 
 def blender_cmd(blender, jobs_file, times_file, *extra):
@@ -458,6 +466,7 @@ def bench_per_image(bins, cfg, blender, work, logdir, only=None):
         j["ours_solid"], j["fs_solid"] = (int(binary_erosion(x, SOLID).sum()) for x in (o, f))
         j["prec"], j["rec"] = agreement(o, f)
         j["ratio"] = j["fs_s"] / j["ours_s"]
+        j["ratio_view"] = j["fs_s"] / j["ours_view_s"]
     return {"jobs": jobs, "blender": res["fs"]["blender"], "load_before": load0, "load_after": load(),
             "fs_process": res["fs_process"], "fast_kind": fast_kind}
 
@@ -481,10 +490,12 @@ def report_per_image(b):
         f"{len(jobs)} images.",
         "",
         f"* **Ours**: `rdsr-npr draw MESH --camera CAM --out PNG --config configs/npr.toml --repeat {REPEAT_OURS}`, "
-        "the median it prints: one whole drawing per repetition, from reading the mesh through curvature, BVH, "
-        "lines, visibility and raster to writing the PNG (no process start), the PNG written to "
-        f"{b['fast_kind']}; *PNG on disk*: the same with the PNG in the work folder (each draw ends with an "
-        "fdatasync of its PNG: milliseconds on this disk). *Whole process*: wall time of the first command with "
+        "the phase medians it prints. *Ours ms* = prepare + draw: with the mesh in memory, everything redone for "
+        "the image (normals, curvature and derivative tensor, creases, BVH, then the view's fields, lines, "
+        "visibility and strokes), which is what Freestyle's render does with the scene loaded. *View alone*: the "
+        "draw phase, the cost of one more view of a prepared mesh (how the dataset stage draws its 36 views). "
+        "*With reading*: wall time per repetition, reading and cleaning the OFF and writing the PNG to disk "
+        "(fdatasync) included. *Whole process*: wall time of one command with "
         f"`--repeat 1` (median of {WHOLE_RUNS} runs).",
         f"* **Freestyle** ({b['blender']}, `tests/bench/freestyle_render.py`, headless `blender -b`): parameter "
         "editor, one line set, visible silhouette + suggestive contour edges (`use_suggestive_contours`, "
@@ -498,22 +509,24 @@ def report_per_image(b):
         "time, as ours recomputes curvature every time. *Cycles alone*: the same with Freestyle off. *Whole "
         f"process*: one `blender -b ...` per image for the first camera of {FS_WHOLE_OBJECTS} objects.",
         "* Both may use all cores (ours: rayon in parts of the drawing; Blender: Cycles' render threads, "
-        "Freestyle's view map is single-threaded). ratio = Freestyle per image / ours per image (> 1: ours faster). Agreement "
+        "Freestyle's view map is single-threaded). ratio = Freestyle per image / ours per image (> 1: ours faster); "
+        "view ratio = Freestyle per image / ours view alone. Agreement "
         f"(tolerance {TOLERANCE_PX} px): the share of our line pixels within {TOLERANCE_PX} px of a "
         "Freestyle line pixel (ours in FS), and the converse (FS in ours). Solid px: line pixels whose 3x3 "
         "neighbourhood is all line (dense areas; see section a).",
         "",
-        "| object | faces | ours ms | ours ms, PNG on disk | ours whole-process ms | Freestyle ms "
-        "| of which Cycles alone ms | ratio | Freestyle whole-process ms | ours px | FS px | ours in FS "
+        "| object | faces | ours ms | ours view alone ms | ours with reading ms | ours whole-process ms | Freestyle ms "
+        "| of which Cycles alone ms | ratio | view ratio | Freestyle whole-process ms | ours px | FS px | ours in FS "
         "| FS in ours | solid px ours / FS |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for o in objs:
         sel = [j for j in jobs if j["object"] == o]
         fw = [j["fs_whole_s"] for j in sel if "fs_whole_s" in j]
-        L.append(f"| {o} | {sel[0]['faces']} | {ms(med('ours_s', sel))} | {ms(med('ours_disk_s', sel))} "
-                 f"| {ms(med('ours_whole_s', sel))} "
+        L.append(f"| {o} | {sel[0]['faces']} | {ms(med('ours_s', sel))} | {ms(med('ours_view_s', sel))} "
+                 f"| {ms(med('ours_all_s', sel))} | {ms(med('ours_whole_s', sel))} "
                  f"| {ms(med('fs_s', sel))} | {ms(med('cycles_s', sel))} | {med('ratio', sel):.1f} "
+                 f"| {med('ratio_view', sel):.1f} "
                  f"| {ms(fw[0]) if fw else '-'} | {med('ours_px', sel):.0f} | {med('fs_px', sel):.0f} "
                  f"| {med('prec', sel):.2f} | {med('rec', sel):.2f} "
                  f"| {med('ours_solid', sel):.0f} / {med('fs_solid', sel):.0f} |")
@@ -523,7 +536,8 @@ def report_per_image(b):
         "(per object: medians over its cameras)",
         "",
         f"**Median over the {len(jobs)} images: ours {ms(med('ours_s'))} ms per image "
-        f"(PNG on disk {ms(med('ours_disk_s'))} ms; whole process {ms(med('ours_whole_s'))} ms), Freestyle {ms(med('fs_s'))} ms per image (Cycles alone "
+        f"(view alone {ms(med('ours_view_s'))} ms, view ratio {med('ratio_view'):.1f}; with reading and writing "
+        f"{ms(med('ours_all_s'))} ms; whole process {ms(med('ours_whole_s'))} ms), Freestyle {ms(med('fs_s'))} ms per image (Cycles alone "
         f"{ms(med('cycles_s'))} ms; whole process {ms(med('fs_whole_s', whole))} ms over {len(whole)} runs); "
         f"median ratio {ratio:.1f} (goal >= {GOAL_RATIO:.0f}: {'met' if ratio >= GOAL_RATIO else 'NOT met'}); "
         f"whole process against whole process: {med('fs_whole_s', whole) / med('ours_whole_s', whole):.0f}x.** "
