@@ -93,11 +93,13 @@ test-rust:
 test-python: bins $(VENV)/.done
 	$(VENV)/bin/python -m pytest -q tests/oracle
 
-# Writes tests/bench/results/{prep,render}.md (about 25 minutes on 2 cores;
-# run it on an otherwise idle machine: the figures are wall-clock).
+# Writes tests/bench/results/{prep,render,npr}.md (about 40 minutes on 2
+# cores; run it on an otherwise idle machine: the figures are wall-clock).
+# The NPR benchmark installs Debian's blender (Freestyle) when it is missing.
 bench: bins $(VENV)/.done
 	$(VENV)/bin/python tests/bench/prep_bench.py
 	$(VENV)/bin/python tests/bench/render_bench.py
+	$(VENV)/bin/python tests/bench/npr_bench.py
 
 # Random and mutated OFF/PLY/OBJ input for FUZZ_SECONDS (cargo-fuzz needs a
 # nightly toolchain; this runs on stable). A panic prints the seed to replay.
