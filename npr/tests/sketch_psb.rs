@@ -12,16 +12,24 @@ use rdsr_npr::sketch::{Lines, Sketcher};
 use rdsr_prep::config::PrepConfig;
 use std::path::{Path, PathBuf};
 
-fn sample_meshes() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/psb-sample");
-    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{}: {e} (the tests read ../shared)", dir.display()))
+/// The psb-sample meshes from `$RDSR_SHARED` or the project's `../shared`;
+/// `None` (the test is skipped, as the Python oracles are) when absent.
+fn sample_meshes() -> Option<Vec<PathBuf>> {
+    let shared = std::env::var_os("RDSR_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared"));
+    let dir = shared.join("data/psb-sample");
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        eprintln!("skipped: {} not found (set RDSR_SHARED)", dir.display());
+        return None;
+    };
+    let mut v: Vec<PathBuf> = entries
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "off"))
         .collect();
     v.sort();
     assert_eq!(v.len(), 19);
-    v
+    Some(v)
 }
 
 /// Distances (pixels) from every pixel of `from` to the nearest pixel of `to` (brute force).
@@ -42,7 +50,8 @@ fn psb_sample_contours_follow_the_silhouette_and_nothing_is_nan() {
     let prep = PrepConfig::default();
     let npr = NprConfig::default();
     let mut rows = Vec::new();
-    for path in sample_meshes() {
+    let Some(meshes) = sample_meshes() else { return };
+    for path in meshes {
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         let raw = rdsr_formats::io::read_mesh(&path).unwrap();
         let (clean, _) = rdsr_formats::clean::clean(&raw, &name).unwrap();
