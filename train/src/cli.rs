@@ -1,0 +1,159 @@
+//! Command line of `rdsr-train`.
+
+use crate::backend::Backend;
+use crate::config::{ModelConfig, SrConfig};
+use anyhow::{anyhow, Result};
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "rdsr-train", version, about = "Trains the rdsr networks on WebDataset shards (Burn)")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// SR-Net: normal map -> sketch + silhouette. Without a subcommand, trains.
+    Sr(SrCommand),
+}
+
+#[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SrCommand {
+    #[command(subcommand)]
+    pub action: Option<SrAction>,
+    #[command(flatten)]
+    pub train: SrTrainArgs,
+}
+
+#[derive(Args, Debug, Default)]
+pub struct SrTrainArgs {
+    /// The configuration (e.g. configs/sr-small.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The shard folder (holds manifest.json, train/ and val/).
+    #[arg(long)]
+    pub shards: Option<PathBuf>,
+    /// The run folder (e.g. OUT/runs/sr).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Continue the run in --out from its newest checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Skip (and count) corrupt shards and samples instead of stopping.
+    #[arg(long)]
+    pub skip_corrupt: bool,
+    /// VGG16 weights (.pth or .safetensors), overriding loss.vgg_weights.
+    #[arg(long)]
+    pub vgg: Option<String>,
+    /// Override train.epochs.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Override train.steps.
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Stop after this many steps of this session, with a checkpoint (resume with --resume).
+    #[arg(long)]
+    pub stop_after: Option<usize>,
+    #[arg(long, value_enum, default_value_t = Backend::Flex)]
+    pub backend: Backend,
+    /// No progress bar and no per-epoch lines.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SrAction {
+    /// Renders a sketch from a normal map with a run's newest checkpoint.
+    Predict {
+        #[arg(long)]
+        run: PathBuf,
+        /// RGB normal map ((n + 1) / 2, background black), any size.
+        #[arg(long)]
+        normal: PathBuf,
+        /// Output sketch PNG (L8, 255 = line).
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the predicted silhouette here.
+        #[arg(long)]
+        silhouette: Option<PathBuf>,
+        /// Threshold at 0.5 instead of writing probabilities.
+        #[arg(long)]
+        binary: bool,
+        #[arg(long, value_enum, default_value_t = Backend::Flex)]
+        backend: Backend,
+    },
+    /// Times a training step, inference and the data pipeline; prints JSON.
+    Bench {
+        /// A config whose model to time (default: the paper's widths at 128x128).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long, default_value_t = 16)]
+        batch: usize,
+        /// Timed training steps with the L1 terms (after one warm-up step).
+        #[arg(long, default_value_t = 3)]
+        steps: usize,
+        /// Timed steps with the whole loss (VGG16 perceptual term).
+        #[arg(long, default_value_t = 2)]
+        perceptual_steps: usize,
+        #[arg(long, default_value_t = 10)]
+        inference_runs: usize,
+        /// Shards whose train split times the data pipeline alone.
+        #[arg(long)]
+        shards: Option<PathBuf>,
+        #[arg(long, value_enum, default_value_t = Backend::Flex)]
+        backend: Backend,
+    },
+}
+
+/// Runs the command line; returns the exit code.
+pub fn main_with(cli: Cli) -> Result<i32> {
+    match cli.command {
+        Command::Sr(SrCommand { action: Some(action), .. }) => match action {
+            SrAction::Predict { run, normal, out, silhouette, binary, backend } => {
+                crate::predict::predict(&run, &normal, &out, silhouette.as_deref(), binary, backend)?;
+                Ok(0)
+            }
+            SrAction::Bench { config, batch, steps, perceptual_steps, inference_runs, shards, backend } => {
+                let model = match config {
+                    Some(c) => SrConfig::read(&c)?.model,
+                    None => ModelConfig::paper(),
+                };
+                let o = crate::bench::BenchOptions { model, batch, steps, perceptual_steps, inference_runs, shards, backend };
+                println!("{}", serde_json::to_string_pretty(&crate::bench::run(&o)?)?);
+                Ok(0)
+            }
+        },
+        Command::Sr(SrCommand { action: None, train: a }) => {
+            let need = |v: Option<PathBuf>, name: &str| v.ok_or_else(|| anyhow!("rdsr-train sr needs --{name}"));
+            let config_path = need(a.config, "config")?;
+            let mut config = SrConfig::read(&config_path)?;
+            if let Some(v) = a.vgg {
+                config.loss.vgg_weights = v;
+            }
+            if let Some(e) = a.epochs {
+                config.train.epochs = e;
+                config.train.steps = 0;
+            }
+            if let Some(s) = a.steps {
+                config.train.steps = s;
+            }
+            config.validate().map_err(|e| anyhow!("{}: {e}", config_path.display()))?;
+            let o = crate::trainer::TrainOptions {
+                config,
+                shards: need(a.shards, "shards")?,
+                out: need(a.out, "out")?,
+                resume: a.resume,
+                skip_corrupt: a.skip_corrupt,
+                backend: a.backend,
+                stop_after: a.stop_after,
+                progress: !a.quiet,
+            };
+            let summary = crate::trainer::train(&o)?;
+            println!("{}", summary.line());
+            Ok(0)
+        }
+    }
+}

@@ -1,0 +1,22 @@
+//! rdsr-train: the Burn trainer of rdsr (DESIGN.md section 6). Part 1:
+//! streaming the WebDataset shards of a split ([`data`]), SR-Net
+//! ([`unet`]), its loss with the frozen VGG16 perceptual term ([`vgg`],
+//! [`loss`], Eq. 1-4), validation metrics, checkpoints and the
+//! `rdsr-train sr` trainer ([`trainer`]).
+
+pub mod backend;
+pub mod batch;
+pub mod bench;
+pub mod checkpoint;
+pub mod cli;
+pub mod config;
+pub mod data;
+pub mod loss;
+pub mod metrics;
+pub mod plot;
+pub mod predict;
+pub mod report;
+pub mod rng;
+pub mod trainer;
+pub mod unet;
+pub mod vgg;

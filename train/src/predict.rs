@@ -1,0 +1,65 @@
+//! `rdsr-train sr predict`: a sketch (and optionally the silhouette) from
+//! any normal map with a trained run's newest checkpoint. The normal map
+//! (RGB, `(n + 1) / 2` as in the shards, background black) is brought to
+//! the model's resolution (area average for an integer factor, else a
+//! triangle filter); the outputs are L8 PNGs at that resolution, 255 = line
+//! (or object), the sigmoid probability scaled to 0..255, or thresholded at
+//! 0.5 with `binary`.
+
+use crate::backend::Backend;
+use crate::trainer::load_run;
+use crate::unet::{SILHOUETTE, SKETCH};
+use anyhow::{anyhow, Result};
+use burn::tensor::{Tensor, TensorData};
+use rdsr_formats::atomic::write_atomic;
+use rdsr_formats::png::encode_l8;
+use std::path::Path;
+
+/// The normal map at `r x r`, channels first in [0, 1].
+pub fn read_normal(path: &Path, r: usize) -> Result<Vec<f32>> {
+    let img = image::open(path).map_err(|e| anyhow!("{}: {e}", path.display()))?.to_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let img = if w == h && w % r == 0 {
+        img
+    } else {
+        image::imageops::resize(&img, r as u32, r as u32, image::imageops::FilterType::Triangle)
+    };
+    let w = img.width() as usize;
+    let f = w / r;
+    let raw = img.into_raw();
+    let mut out = vec![0f32; 3 * r * r];
+    for c in 0..3 {
+        for i in 0..r {
+            for j in 0..r {
+                let mut s = 0u32;
+                for y in i * f..(i + 1) * f {
+                    for x in j * f..(j + 1) * f {
+                        s += raw[3 * (y * w + x) + c] as u32;
+                    }
+                }
+                out[(c * r + i) * r + j] = s as f32 / (255.0 * (f * f) as f32);
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn to_l8(p: &[f32], binary: bool) -> Vec<u8> {
+    p.iter().map(|&v| if binary { if v > 0.5 { 255 } else { 0 } } else { (v.clamp(0.0, 1.0) * 255.0).round() as u8 }).collect()
+}
+
+/// Renders `normal` with the run's newest checkpoint into `out` (sketch) and `silhouette`.
+pub fn predict(run: &Path, normal: &Path, out: &Path, silhouette: Option<&Path>, binary: bool, backend: Backend) -> Result<()> {
+    let (cfg, model) = load_run(run, backend)?;
+    let r = cfg.model.resolution;
+    let x = read_normal(normal, r)?;
+    let device = model.head.weight.device();
+    let y = model.forward(Tensor::<4>::from_data(TensorData::new(x, [1, 3, r, r]), &device));
+    let v = y.into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
+    let rr = r * r;
+    write_atomic(out, &encode_l8(&to_l8(&v[SKETCH * rr..(SKETCH + 1) * rr], binary), r as u32, r as u32))?;
+    if let Some(s) = silhouette {
+        write_atomic(s, &encode_l8(&to_l8(&v[SILHOUETTE * rr..(SILHOUETTE + 1) * rr], binary), r as u32, r as u32))?;
+    }
+    Ok(())
+}

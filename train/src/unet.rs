@@ -1,0 +1,214 @@
+//! SR-Net (DESIGN.md section 6; the paper's sketch renderer, Sec. 3.1): a
+//! U-Net with four levels that maps a normal map (3 x H x W in [0, 1]) to
+//! a sketch and a silhouette (2 x H x W, sigmoid).
+//!
+//! * double conv = (conv 3x3, padding 1 + BatchNorm + ReLU) x 2;
+//! * down = 2x2 max-pool + double conv;
+//! * up = bilinear x2 (corners aligned) + concatenation with the skip
+//!   (skip first) + double conv whose middle width is half its input width;
+//! * a double conv at each end: the first on the input, the last inside the
+//!   top up level, then a 1x1 conv to the two outputs and a sigmoid.
+//!
+//! With the paper's widths (encoder 64 128 256 512 512, decoder 256 128 64
+//! 64) this is the common bilinear U-Net of 17.3 M parameters.
+
+use crate::config::ModelConfig;
+use burn::module::Module;
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
+use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::module::{interpolate, max_pool2d};
+use burn::tensor::ops::{InterpolateMode, InterpolateOptions, MaxPoolOptions};
+use burn::tensor::{Device, Tensor};
+
+/// Output channel of the sketch.
+pub const SKETCH: usize = 0;
+/// Output channel of the silhouette.
+pub const SILHOUETTE: usize = 1;
+
+/// (conv 3x3 + BatchNorm + ReLU) x 2.
+#[derive(Module, Debug)]
+pub struct DoubleConv {
+    pub conv1: Conv2d,
+    pub bn1: BatchNorm,
+    pub conv2: Conv2d,
+    pub bn2: BatchNorm,
+}
+
+fn conv3x3(cin: usize, cout: usize, device: &Device) -> Conv2d {
+    // No bias: the BatchNorm after it has one.
+    Conv2dConfig::new([cin, cout], [3, 3])
+        .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+        .with_bias(false)
+        .init(device)
+}
+
+impl DoubleConv {
+    pub fn new(cin: usize, cmid: usize, cout: usize, momentum: f64, device: &Device) -> Self {
+        let bn = |c| BatchNormConfig::new(c).with_momentum(momentum).init(device);
+        Self { conv1: conv3x3(cin, cmid, device), bn1: bn(cmid), conv2: conv3x3(cmid, cout, device), bn2: bn(cout) }
+    }
+
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let x = relu(self.bn1.forward(self.conv1.forward(x)));
+        relu(self.bn2.forward(self.conv2.forward(x)))
+    }
+}
+
+/// 2x2 max-pool, then a double conv.
+#[derive(Module, Debug)]
+pub struct Down {
+    pub conv: DoubleConv,
+}
+
+impl Down {
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        self.conv.forward(max_pool2d(x, MaxPoolOptions::new([2, 2])))
+    }
+}
+
+/// Bilinear x2 up-sampling, concatenation with the skip, double conv.
+#[derive(Module, Debug)]
+pub struct Up {
+    pub conv: DoubleConv,
+}
+
+/// Bilinear up-sampling by 2 with aligned corners (PyTorch's
+/// `Upsample(scale_factor=2, mode="bilinear", align_corners=True)`).
+pub fn upsample2(x: Tensor<4>) -> Tensor<4> {
+    let [_, _, h, w] = x.dims();
+    interpolate(x, InterpolateOptions::new(InterpolateMode::Bilinear).with_align_corners(true).with_output_size([2 * h, 2 * w]))
+}
+
+impl Up {
+    pub fn forward(&self, x: Tensor<4>, skip: Tensor<4>) -> Tensor<4> {
+        self.conv.forward(Tensor::cat(vec![skip, upsample2(x)], 1))
+    }
+}
+
+/// The SR-Net U-Net.
+#[derive(Module, Debug)]
+pub struct SrNet {
+    pub inc: DoubleConv,
+    pub downs: Vec<Down>,
+    pub ups: Vec<Up>,
+    /// 1x1 conv to the sketch and silhouette logits.
+    pub head: Conv2d,
+}
+
+impl SrNet {
+    /// A freshly initialised network (Kaiming-uniform convs, as PyTorch);
+    /// seed the device first for reproducible weights.
+    pub fn new(cfg: &ModelConfig, device: &Device) -> Self {
+        let (e, d, m) = (&cfg.encoder_widths, &cfg.decoder_widths, cfg.batch_norm_momentum);
+        let inc = DoubleConv::new(3, e[0], e[0], m, device);
+        let downs = (1..e.len()).map(|k| Down { conv: DoubleConv::new(e[k - 1], e[k], e[k], m, device) }).collect();
+        // Up level k (deepest first) takes the previous output and encoder level L-1-k.
+        let levels = d.len();
+        let mut prev = e[levels];
+        let ups = (0..levels)
+            .map(|k| {
+                let cin = prev + e[levels - 1 - k];
+                prev = d[k];
+                Up { conv: DoubleConv::new(cin, cin / 2, d[k], m, device) }
+            })
+            .collect();
+        let head = Conv2dConfig::new([d[levels - 1], 2], [1, 1]).init(device);
+        Self { inc, downs, ups, head }
+    }
+
+    /// Sketch and silhouette logits, `[batch, 2, H, W]`.
+    pub fn logits(&self, normal: Tensor<4>) -> Tensor<4> {
+        let mut skips = vec![self.inc.forward(normal)];
+        for down in &self.downs {
+            let x = down.forward(skips.last().expect("inc output").clone());
+            skips.push(x);
+        }
+        let mut x = skips.pop().expect("bottleneck");
+        for up in &self.ups {
+            x = up.forward(x, skips.pop().expect("one skip per up level"));
+        }
+        self.head.forward(x)
+    }
+
+    /// Sketch (channel [`SKETCH`]) and silhouette (channel [`SILHOUETTE`]) in (0, 1).
+    pub fn forward(&self, normal: Tensor<4>) -> Tensor<4> {
+        sigmoid(self.logits(normal))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::TensorData;
+
+    fn small() -> ModelConfig {
+        ModelConfig {
+            resolution: 32,
+            encoder_widths: vec![4, 6, 8, 10, 10],
+            decoder_widths: vec![8, 6, 4, 4],
+            batch_norm_momentum: 0.1,
+        }
+    }
+
+    fn ramp(shape: [usize; 4], device: &Device) -> Tensor<4> {
+        let n: usize = shape.iter().product();
+        let v: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
+        Tensor::from_data(TensorData::new(v, shape), device)
+    }
+
+    #[test]
+    fn double_conv_shape_and_relu() {
+        let device = Device::flex();
+        let dc = DoubleConv::new(3, 5, 7, 0.1, &device);
+        let y = dc.forward(ramp([2, 3, 9, 11], &device));
+        assert_eq!(y.dims(), [2, 7, 9, 11]);
+        let v = y.into_data().try_to_vec::<f32>().unwrap();
+        assert!(v.iter().all(|&x| x >= 0.0), "ReLU output is non-negative");
+    }
+
+    #[test]
+    fn down_and_up_shapes() {
+        let device = Device::flex();
+        let down = Down { conv: DoubleConv::new(4, 6, 6, 0.1, &device) };
+        assert_eq!(down.forward(ramp([1, 4, 16, 16], &device)).dims(), [1, 6, 8, 8]);
+        let up = Up { conv: DoubleConv::new(10, 5, 3, 0.1, &device) };
+        let y = up.forward(ramp([1, 6, 8, 8], &device), ramp([1, 4, 16, 16], &device));
+        assert_eq!(y.dims(), [1, 3, 16, 16]);
+    }
+
+    #[test]
+    fn bilinear_upsampling_aligns_corners() {
+        let device = Device::flex();
+        let x = Tensor::<4>::from_data(TensorData::new(vec![0.0f32, 1.0, 2.0, 3.0], [1, 1, 2, 2]), &device);
+        let y = upsample2(x).into_data().try_to_vec::<f32>().unwrap();
+        // Corners kept; the row between 0 and 1 is 0, 1/3, 2/3, 1.
+        assert_eq!(y.len(), 16);
+        for (got, want) in y[..4].iter().zip([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]) {
+            assert!((got - want).abs() < 1e-6, "{y:?}");
+        }
+        assert!((y[15] - 3.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn unet_output_size_and_sigmoid_range() {
+        let device = Device::flex();
+        device.seed(3);
+        let net = SrNet::new(&small(), &device);
+        for side in [32usize, 128] {
+            let y = net.forward(ramp([2, 3, side, side], &device));
+            assert_eq!(y.dims(), [2, 2, side, side]);
+            let v = y.into_data().try_to_vec::<f32>().unwrap();
+            assert!(v.iter().all(|&x| x > 0.0 && x < 1.0), "sigmoid range");
+        }
+    }
+
+    #[test]
+    fn paper_widths_have_the_usual_parameter_count() {
+        let device = Device::flex();
+        let net = SrNet::new(&ModelConfig::paper(), &device);
+        // The bilinear U-Net without conv biases before BatchNorm.
+        let n = net.num_params();
+        assert!((17_200_000..17_300_000).contains(&n), "{n}");
+    }
+}

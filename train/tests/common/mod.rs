@@ -1,0 +1,202 @@
+//! Shards the tests build themselves: synthetic samples of any size with
+//! the real member layout and sample JSON (formats::shard::ShardWriter),
+//! and real renders of the example data (prep, views, render).
+#![allow(dead_code)]
+
+use rdsr_formats::camera::{Camera, CameraRecord};
+use rdsr_formats::hash::{json_sha256, sha256_hex};
+use rdsr_formats::meta::{Generator, Manifest, ManifestShard, Normalisation, Pca, SampleMeta, Source, View, SCHEMA_VERSION};
+use rdsr_formats::png::{encode_l16, encode_l8, encode_rgb8};
+use rdsr_formats::shard::{read_shard, ShardWriter};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub fn sample_meta(key: &str, object: &str, split: &str, size: u32, has_sketch: bool) -> SampleMeta {
+    let cam = Camera { position: [0.0, 0.0, 3.0], target: [0.0; 3], up: [0.0, 1.0, 0.0], fov_y_deg: 50.0, width: size, height: size };
+    let rec = CameraRecord::new(cam, 0.1, 10.0);
+    let ident = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+    SampleMeta {
+        schema_version: SCHEMA_VERSION,
+        key: key.into(),
+        object: object.into(),
+        category: object.split('-').next().unwrap().into(),
+        split: split.into(),
+        level: 0,
+        view: View {
+            view: 0,
+            viewpoint: 0,
+            up: 0,
+            scale_index: 1,
+            object_scale: 1.0,
+            model_to_world: ident,
+            front: rec.clone(),
+            silhouettes: vec![rec; 6],
+        },
+        depth: serde_json::json!({}),
+        normal_encoding: "test".into(),
+        level_mesh: "test".into(),
+        level_sha256: "0".into(),
+        normalisation: Normalisation { center: [0.0; 3], scale: 1.0 },
+        pca: Pca { eigenvalues: [1.0; 3], axes: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] },
+        source: Source { collection: "test".into(), path: "test".into(), sha256: "0".into(), format: "off".into() },
+        has_sketch,
+        generator: Generator::new("test"),
+    }
+}
+
+/// The members of a synthetic sample: a disc whose radius depends on `seed`.
+pub fn synthetic_members(key: &str, object: &str, split: &str, size: u32, seed: usize, sketch: bool) -> Vec<(&'static str, Vec<u8>)> {
+    let s = size as usize;
+    let rad = s as f64 * (0.2 + 0.05 * (seed % 5) as f64);
+    let c = s as f64 / 2.0;
+    let mut mask = vec![0u8; s * s];
+    let mut normal = vec![0u8; 3 * s * s];
+    let mut lines = vec![0u8; s * s];
+    for i in 0..s {
+        for j in 0..s {
+            let (dx, dy) = (j as f64 + 0.5 - c, i as f64 + 0.5 - c);
+            let d = (dx * dx + dy * dy).sqrt();
+            if d < rad {
+                mask[i * s + j] = 255;
+                let (nx, ny) = (dx / rad, -dy / rad);
+                let nz = (1.0 - nx * nx - ny * ny).max(0.0).sqrt();
+                for (k, n) in [nx, ny, nz].iter().enumerate() {
+                    normal[3 * (i * s + j) + k] = ((n + 1.0) / 2.0 * 255.0).round() as u8;
+                }
+                if d > rad - 1.0 {
+                    lines[i * s + j] = 255;
+                }
+            }
+        }
+    }
+    let mut json = serde_json::to_vec(&sample_meta(key, object, split, size, sketch)).unwrap();
+    json.push(b'\n');
+    let mut m = vec![
+        ("depth.png", encode_l16(&vec![1u16; s * s], size, size)),
+        ("json", json),
+        ("mask.png", encode_l8(&mask, size, size)),
+        ("normal.png", encode_rgb8(&normal, size, size)),
+    ];
+    for k in ["sil0.png", "sil1.png", "sil2.png", "sil3.png", "sil4.png", "sil5.png"] {
+        m.push((k, encode_l8(&mask, size, size)));
+    }
+    if sketch {
+        m.push(("sketch.png", encode_l8(&lines, size, size)));
+    }
+    m
+}
+
+/// Writes `shards/<split>/<object>.tar` for each `(object, split, samples)`
+/// and the manifest; returns the shard folder.
+pub fn synthetic_shards(root: &Path, objects: &[(&str, &str, usize)], size: u32, sketch: bool) -> PathBuf {
+    let dir = root.join("shards");
+    let mut shards = Vec::new();
+    for (o, split, n) in objects {
+        let mut w = ShardWriter::new();
+        for v in 0..*n {
+            let key = format!("{o}_l0_v{v:02}");
+            w.add_sample(&key, &synthetic_members(&key, o, split, size, v, sketch));
+        }
+        let bytes = w.finish();
+        let rel = format!("{split}/{o}.tar");
+        std::fs::create_dir_all(dir.join(split)).unwrap();
+        std::fs::write(dir.join(&rel), &bytes).unwrap();
+        shards.push((rel, o.to_string(), split.to_string(), *n, bytes, sketch));
+    }
+    write_manifest(&dir, shards);
+    dir
+}
+
+/// Writes `dir/manifest.json` for `(path, object, split, samples, bytes, has_sketches)`.
+pub fn write_manifest(dir: &Path, shards: Vec<(String, String, String, usize, Vec<u8>, bool)>) {
+    let mut samples = BTreeMap::new();
+    let shards = shards
+        .into_iter()
+        .map(|(path, object, split, n, bytes, sk)| {
+            *samples.entry(split.clone()).or_insert(0) += n;
+            ManifestShard {
+                path,
+                category: object.split('-').next().unwrap().into(),
+                object,
+                split,
+                samples: n,
+                bytes: bytes.len() as u64,
+                sha256: sha256_hex(&bytes),
+                has_sketches: sk,
+            }
+        })
+        .collect();
+    let config = serde_json::json!({"test": true});
+    let m = Manifest {
+        schema_version: SCHEMA_VERSION,
+        generator: Generator::new("test"),
+        config_sha256: json_sha256(&config),
+        config,
+        samples,
+        shards,
+    };
+    std::fs::write(dir.join("manifest.json"), serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+}
+
+/// Renders one object of `data/example` (`category/name.off`) through the
+/// prep, views and render stages into `out`; returns its shard's path.
+pub fn render_example(out: &Path, category: &str, name: &str) -> PathBuf {
+    let col = out.join("collection");
+    std::fs::create_dir_all(col.join(category)).unwrap();
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/example");
+    std::fs::copy(example.join(category).join(format!("{name}.off")), col.join(category).join(format!("{name}.off")))
+        .unwrap();
+    let cfg = rdsr_prep::config::PrepConfig::default();
+    let list = rdsr_prep::cli::list(&col, out, &cfg).unwrap();
+    let c = rdsr_prep::collection::Collection::open(&col).unwrap();
+    let entry = &list.objects[0];
+    rdsr_prep::object::prep_object(&c, entry, &cfg, out, true).unwrap();
+    rdsr_prep::object::views_object(entry, &cfg, out).unwrap();
+    rdsr_npr::samples::render_object(entry, out).unwrap()
+}
+
+/// The 1-px boundary of a mask (object pixels with a background 4-neighbour):
+/// the stand-in sketch of the example renders until the NPR stage makes sketches.
+pub fn boundary(mask: &[u8], s: usize) -> Vec<u8> {
+    let mut out = vec![0u8; s * s];
+    for i in 0..s {
+        for j in 0..s {
+            if mask[i * s + j] == 0 {
+                continue;
+            }
+            let bg = |y: isize, x: isize| y < 0 || x < 0 || y >= s as isize || x >= s as isize || mask[y as usize * s + x as usize] == 0;
+            let (y, x) = (i as isize, j as isize);
+            if bg(y - 1, x) || bg(y + 1, x) || bg(y, x - 1) || bg(y, x + 1) {
+                out[i * s + j] = 255;
+            }
+        }
+    }
+    out
+}
+
+/// Re-packs `keys` of a rendered shard into a train shard (and the same into
+/// val), adding the boundary stand-in sketch where the sample has none.
+pub fn repack(rendered: &Path, keys: &[String], root: &Path) -> PathBuf {
+    let samples = read_shard(rendered).unwrap();
+    let dir = root.join("shards");
+    let mut shards = Vec::new();
+    for split in ["train", "val"] {
+        let mut w = ShardWriter::new();
+        for s in samples.iter().filter(|s| keys.contains(&s.key)) {
+            let d = s.decode(rendered).unwrap();
+            let mut members: Vec<(&str, Vec<u8>)> =
+                s.members.iter().map(|(e, b)| (rdsr_formats::shard::MEMBERS.iter().find(|m| *m == e).copied().unwrap(), b.clone())).collect();
+            if d.sketch.is_none() {
+                members.push(("sketch.png", encode_l8(&boundary(&d.mask, d.width as usize), d.width, d.height)));
+            }
+            w.add_sample(&s.key, &members);
+        }
+        let bytes = w.finish();
+        let rel = format!("{split}/example.tar");
+        std::fs::create_dir_all(dir.join(split)).unwrap();
+        std::fs::write(dir.join(&rel), &bytes).unwrap();
+        shards.push((rel, "blob-example".to_string(), split.to_string(), keys.len(), bytes, true));
+    }
+    write_manifest(&dir, shards);
+    dir
+}

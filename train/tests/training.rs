@@ -1,0 +1,221 @@
+//! Training end to end: overfitting 8 samples of the example data, the
+//! checkpoint round trip, `--resume` bit for bit, the run folder's files,
+//! and `rdsr-train sr predict`.
+
+mod common;
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::{Device, Tensor, TensorData};
+use rdsr_train::backend::Backend;
+use rdsr_train::config::{DataConfig, LossConfig, ModelConfig, SrConfig, TrainConfig};
+use rdsr_train::trainer::{train, TrainOptions};
+use rdsr_train::unet::SrNet;
+use std::path::{Path, PathBuf};
+
+fn tiny_config(resolution: usize, steps: usize) -> SrConfig {
+    SrConfig {
+        model: ModelConfig {
+            resolution,
+            encoder_widths: vec![4, 8, 8, 8, 8],
+            decoder_widths: vec![8, 8, 4, 4],
+            batch_norm_momentum: 0.1,
+        },
+        loss: LossConfig::default(),
+        train: TrainConfig {
+            batch_size: 4,
+            steps,
+            learning_rate: 1e-3,
+            seed: 5,
+            checkpoint_every: 4,
+            keep_checkpoints: 10,
+            val_max_samples: 0,
+            ..TrainConfig::default()
+        },
+        data: DataConfig { shuffle_buffer: 6, open_shards: 2, prefetch: 8, ..DataConfig::default() },
+    }
+}
+
+fn options(cfg: SrConfig, shards: &Path, out: &Path) -> TrainOptions {
+    TrainOptions {
+        config: cfg,
+        shards: shards.into(),
+        out: out.into(),
+        resume: false,
+        skip_corrupt: false,
+        backend: Backend::Flex,
+        stop_after: None,
+        progress: false,
+    }
+}
+
+/// Every float parameter and running statistic, in visiting order.
+struct Collect(Vec<f32>);
+impl ModuleVisitor for Collect {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        self.0.extend(param.val().into_data().try_to_vec::<f32>().unwrap());
+    }
+}
+
+fn weights(m: &SrNet) -> Vec<f32> {
+    let mut c = Collect(Vec::new());
+    m.visit(&mut c);
+    c.0
+}
+
+fn input(r: usize, device: &Device) -> Tensor<4> {
+    let v: Vec<f32> = (0..2 * 3 * r * r).map(|i| ((i * 37) % 101) as f32 / 101.0).collect();
+    Tensor::from_data(TensorData::new(v, [2, 3, r, r]), device)
+}
+
+fn outputs(m: &SrNet, r: usize) -> Vec<f32> {
+    let device = m.head.weight.device();
+    m.forward(input(r, &device)).into_data().try_to_vec::<f32>().unwrap()
+}
+
+fn load_latest(run: &Path, cfg: &SrConfig) -> SrNet {
+    let dir = rdsr_train::checkpoint::latest(run).unwrap().unwrap();
+    rdsr_train::checkpoint::load_model(&dir, SrNet::new(&cfg.model, &Device::flex())).unwrap()
+}
+
+const OBJECTS: [(&str, &str, usize); 4] =
+    [("cat-a", "train", 7), ("cat-b", "train", 6), ("dog-c", "train", 5), ("dog-d", "val", 5)];
+
+#[test]
+fn resume_after_a_stop_gives_the_same_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let shards = common::synthetic_shards(dir.path(), &OBJECTS, 32, true);
+    let cfg = tiny_config(16, 13);
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    // Uninterrupted: 13 steps (18 samples / 4 = 5 steps an epoch: the run spans 3 epochs).
+    let sa = train(&options(cfg.clone(), &shards, &a)).unwrap();
+    assert!(sa.finished && sa.steps == 13 && sa.epochs == 3, "{sa:?}");
+    // Stopped after 7 steps (mid-epoch), then resumed twice (the second resume starts at an epoch end).
+    let mut o = options(cfg.clone(), &shards, &b);
+    o.stop_after = Some(7);
+    let s1 = train(&o).unwrap();
+    assert!(!s1.finished && s1.steps == 7);
+    // Without --resume an existing run is refused.
+    let e = train(&o).unwrap_err().to_string();
+    assert!(e.contains("--resume"), "{e}");
+    o.resume = true;
+    o.stop_after = Some(3);
+    assert_eq!(train(&o).unwrap().steps, 10);
+    o.stop_after = None;
+    let s3 = train(&o).unwrap();
+    assert!(s3.finished && s3.steps == 13);
+
+    let (ma, mb) = (load_latest(&a, &cfg), load_latest(&b, &cfg));
+    let (wa, wb) = (weights(&ma), weights(&mb));
+    assert!(!wa.is_empty());
+    assert!(wa.iter().zip(&wb).all(|(x, y)| x.to_bits() == y.to_bits()), "weights differ after resume");
+    assert_eq!(outputs(&ma, 16), outputs(&mb, 16));
+    // The logged losses agree too (all but the timing columns).
+    let strip = |p: PathBuf| -> Vec<String> {
+        std::fs::read_to_string(p).unwrap().lines().map(|l| l.split(',').take(14).collect::<Vec<_>>().join(",")).collect()
+    };
+    assert_eq!(strip(a.join("metrics.csv")), strip(b.join("metrics.csv")));
+    assert_eq!(std::fs::read(a.join("steps.csv")).unwrap(), std::fs::read(b.join("steps.csv")).unwrap());
+
+    // The run folder.
+    for f in ["config.toml", "run.json", "metrics.csv", "metrics.json", "steps.csv", "loss.png", "summary.json"] {
+        assert!(a.join(f).exists(), "{f}");
+    }
+    let csv = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert!(header.contains(&"val_loss") && header.contains(&"train_loss"));
+    assert_eq!(csv.lines().count(), 4, "header + 3 epochs");
+    let info: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("run.json")).unwrap()).unwrap();
+    assert_eq!(info["manifest_sha256"].as_str().unwrap().len(), 64);
+    assert!(info["vgg"]["warning"].as_str().unwrap().contains("random frozen features"));
+    assert!(info["git_revision"].is_string());
+    let reread = SrConfig::read(&a.join("config.toml")).unwrap();
+    assert_eq!(reread, cfg);
+    let png = image::open(a.join("loss.png")).unwrap();
+    assert_eq!((png.width(), png.height()), (720, 420));
+    let ckpts = rdsr_train::checkpoint::list(&a).unwrap();
+    let names: Vec<String> = ckpts.iter().map(|p| p.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    assert_eq!(names, ["step-00000004", "step-00000008", "step-00000012", "step-00000013"]);
+
+    // predict through the binary, on a normal map of another size.
+    let normal = dir.path().join("n.png");
+    let rgb: Vec<u8> = (0..40 * 40 * 3).map(|i| (i % 251) as u8).collect();
+    std::fs::write(&normal, rdsr_formats::png::encode_rgb8(&rgb, 40, 40)).unwrap();
+    let out = dir.path().join("sketch.png");
+    let sil = dir.path().join("sil.png");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_rdsr-train"))
+        .args(["sr", "predict", "--run"])
+        .arg(&a)
+        .arg("--normal")
+        .arg(&normal)
+        .arg("--out")
+        .arg(&out)
+        .arg("--silhouette")
+        .arg(&sil)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    for p in [&out, &sil] {
+        let img = image::open(p).unwrap();
+        assert_eq!((img.width(), img.height(), img.color()), (16, 16, image::ColorType::L8));
+    }
+}
+
+#[test]
+fn checkpoint_round_trip_gives_identical_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let shards = common::synthetic_shards(dir.path(), &OBJECTS, 32, true);
+    let mut cfg = tiny_config(32, 3);
+    cfg.train.checkpoint_every = 0;
+    let run = dir.path().join("run");
+    train(&options(cfg.clone(), &shards, &run)).unwrap();
+    let m1 = load_latest(&run, &cfg);
+    // Train mode (batch statistics) and eval mode (running statistics) both agree.
+    let ad = Device::flex().autodiff();
+    let m2 = rdsr_train::checkpoint::load_model(
+        &rdsr_train::checkpoint::latest(&run).unwrap().unwrap(),
+        SrNet::new(&cfg.model, &ad),
+    )
+    .unwrap();
+    assert_eq!(outputs(&m1, 32), outputs(&m2.valid(), 32));
+    let t1 = m2.forward(input(32, &ad)).into_data().try_to_vec::<f32>().unwrap();
+    let m3 = rdsr_train::checkpoint::load_model(
+        &rdsr_train::checkpoint::latest(&run).unwrap().unwrap(),
+        SrNet::new(&cfg.model, &ad),
+    )
+    .unwrap();
+    assert_eq!(t1, m3.forward(input(32, &ad)).into_data().try_to_vec::<f32>().unwrap());
+    // Running statistics moved away from their initial values, and were saved.
+    let fresh = weights(&SrNet::new(&cfg.model, &Device::flex()));
+    assert_ne!(weights(&m1), fresh);
+}
+
+/// Overfitting 8 samples of the example data (the blob `lumpy`, level 0,
+/// eight views), with the boundary stand-in sketch while shards have none:
+/// the small preset's network at 64x64 must cut the training loss by 80%
+/// within 150 steps and reach a silhouette IoU above 0.9 on those samples.
+#[test]
+fn small_preset_overfits_eight_example_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let rendered = common::render_example(&dir.path().join("render"), "blob", "lumpy");
+    let keys: Vec<String> = [0, 5, 10, 14, 19, 23, 28, 33].iter().map(|v| format!("blob-lumpy_l0_v{v:02}")).collect();
+    let shards = common::repack(&rendered, &keys, dir.path());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/sr-small.toml");
+    let mut cfg = SrConfig::read(&root).unwrap();
+    cfg.train.steps = 150;
+    cfg.train.checkpoint_every = 0;
+    cfg.train.val_max_samples = 0;
+    let run = dir.path().join("run");
+    let s = train(&options(cfg, &shards, &run)).unwrap();
+    let steps: Vec<f64> = std::fs::read_to_string(run.join("steps.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    let first = steps[0];
+    let last = steps[steps.len() - 5..].iter().sum::<f64>() / 5.0;
+    let v = s.last_val.unwrap();
+    eprintln!("overfit: loss {first:.4} -> {last:.4} ({:.1}%), IoU {:.4}, F1 {:?}, {:.0} s", 100.0 * (1.0 - last / first), v.iou, v.line_f1, s.seconds);
+    assert!(last <= 0.2 * first, "loss {first} -> {last}");
+    assert!(v.iou > 0.9, "IoU {}", v.iou);
+}
