@@ -4,6 +4,7 @@
 #   make test                 all tests (Rust and the Python oracles)
 #   make <stage> COLLECTION=<zip or folder> OUT=<dir>
 #       stages: prep, views, render (each implies the ones before it)
+#   make train-sr             SR-Net on OUT's shards (small preset) -> OUT/runs/sr
 #   make bench | fuzz | fetch-psb | clean
 #
 # Each stage has one target per object (see mk/objects.mk), so `make -j2`
@@ -18,6 +19,9 @@ CARGO ?= cargo
 BIN := target/release
 PYTHON ?= python3
 VENV := .venv
+VENV_BENCH := .venv-bench
+# SR-Net training preset of `make train-sr` (configs/sr-paper.toml: the paper's sizes).
+SR_CONFIG ?= configs/sr-small.toml
 FUZZ_SECONDS ?= 60
 
 export COLLECTION OUT CONFIG BIN
@@ -25,7 +29,7 @@ export COLLECTION OUT CONFIG BIN
 KEEP := $(if $(KEEP_GOING),--keep-going,)
 BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-render $(BIN)/rdsr-preview
 
-.PHONY: all preview prep views render prep-objects views-objects render-objects bins test test-rust test-python bench fuzz fetch-psb zoo clean venv
+.PHONY: all preview prep views render prep-objects views-objects render-objects bins train-bin train-sr test test-rust test-python bench bench-train fuzz fetch-psb zoo clean venv
 
 all: preview
 
@@ -66,6 +70,17 @@ render: views-objects
 	$(BIN)/rdsr-render manifest --out "$(OUT)" --config "$(CONFIG)"
 	$(BIN)/rdsr-render summary --out "$(OUT)" $(KEEP)
 
+# --- training ----------------------------------------------------------------
+
+train-bin:
+	$(CARGO) build --release --locked -p rdsr-train
+
+# SR-Net on the shards of OUT into OUT/runs/sr (config, metrics.csv, loss.png,
+# checkpoints). An interrupted run resumes from its newest checkpoint; a
+# finished one only prints its summary (delete OUT/runs/sr to train anew).
+train-sr: render train-bin
+	$(BIN)/rdsr-train sr --config "$(SR_CONFIG)" --shards "$(OUT)/shards" --out "$(OUT)/runs/sr" --resume
+
 # --- tests -------------------------------------------------------------------
 
 $(VENV)/.done: tests/requirements.txt
@@ -84,11 +99,24 @@ test-rust:
 test-python: bins $(VENV)/.done
 	$(VENV)/bin/python -m pytest -q tests/oracle
 
-# Writes tests/bench/results/{prep,render}.md (about 25 minutes on 2 cores;
+# Writes tests/bench/results/{prep,render,train}.md (about 30 minutes on 2 cores;
 # run it on an otherwise idle machine: the figures are wall-clock).
 bench: bins $(VENV)/.done
 	$(VENV)/bin/python tests/bench/prep_bench.py
 	$(VENV)/bin/python tests/bench/render_bench.py
+	+$(MAKE) --no-print-directory bench-train
+
+# The PyTorch side of the training benchmark lives in its own venv (torch
+# with its libraries is several GB; the tests do not need it).
+$(VENV_BENCH)/.done: tests/bench/requirements-train.txt
+	$(PYTHON) -m venv $(VENV_BENCH)
+	$(VENV_BENCH)/bin/pip install --quiet --upgrade pip
+	$(VENV_BENCH)/bin/pip install --quiet -r tests/bench/requirements-train.txt
+	touch $@
+
+# SR-Net step and inference times in Burn and PyTorch, data pipeline samples/s.
+bench-train: render train-bin $(VENV_BENCH)/.done
+	$(VENV_BENCH)/bin/python tests/bench/train_bench.py --shards "$(OUT)/shards"
 
 # Random and mutated OFF/PLY/OBJ input for FUZZ_SECONDS (cargo-fuzz needs a
 # nightly toolchain; this runs on stable). A panic prints the seed to replay.

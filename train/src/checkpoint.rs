@@ -61,7 +61,10 @@ pub fn save(run: &Path, model: &SrNet, optim: &ModuleOptimizer, state: &TrainSta
         let mut f = std::fs::File::create(&p).with_context(|| format!("{}", p.display()))?;
         f.write_all(bytes).and_then(|_| f.sync_data()).with_context(|| format!("{}", p.display()))
     };
-    let model_bytes = model.clone().into_record().into_bytes().map_err(|e| anyhow!("saving the model: {e}"))?;
+    // `valid()` folds the pending BatchNorm running-statistics update into
+    // the stored value (Burn keeps the newest one per thread until the next
+    // update), without changing it; the record would lag one step otherwise.
+    let model_bytes = model.valid().into_record().into_bytes().map_err(|e| anyhow!("saving the model: {e}"))?;
     write("model.bpk", &model_bytes)?;
     let optim_bytes = optim.into_bytes().map_err(|e| anyhow!("saving the optimiser: {e}"))?;
     write("optimizer.bpk", &optim_bytes)?;

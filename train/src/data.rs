@@ -558,7 +558,7 @@ mod tests {
         let src: Vec<u8> = vec![255, 0, 0, 0, 0, 0, 0, 0, 255, 255, 255, 0, 255, 0, 255, 255];
         assert_eq!(reduce(&src, 4, 2, 1, 0, Reduce::Any), vec![1.0, 0.0, 1.0, 1.0]);
         assert_eq!(reduce(&src, 4, 2, 1, 0, Reduce::Majority), vec![0.0, 0.0, 1.0, 1.0]);
-        assert_eq!(reduce(&src, 4, 2, 1, 0, Reduce::Mean), vec![0.25, 0.0, 0.75, 0.5]);
+        assert_eq!(reduce(&src, 4, 2, 1, 0, Reduce::Mean), vec![0.25, 0.0, 0.75, 0.75]);
         assert_eq!(reduce(&src, 4, 4, 1, 0, Reduce::Mean)[0], 1.0);
     }
 

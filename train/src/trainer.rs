@@ -159,9 +159,24 @@ fn fresh_state() -> TrainState {
 /// give the same weights.
 pub fn build(cfg: &SrConfig, device: &Device) -> Result<(SrNet, Vgg16Features, VggProvenance)> {
     device.seed(cfg.train.seed);
-    let model = SrNet::new(&cfg.model, device);
+    // Burn initialises parameters lazily, at their first use: draw every
+    // weight now, in a fixed order, so that the random VGG16 of a resumed run
+    // (whose SR-Net weights are loaded, never drawn) is the same as the first.
+    let model = materialize(SrNet::new(&cfg.model, device));
     let (vgg, prov) = Vgg16Features::from_config(&cfg.loss.vgg_weights, device)?;
-    Ok((model, vgg, prov))
+    Ok((model, materialize(vgg), prov))
+}
+
+/// Initialises every lazy parameter of a module (in visiting order).
+pub fn materialize<M: Module>(m: M) -> M {
+    struct Touch;
+    impl burn::module::ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<burn::tensor::Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    m.visit(&mut Touch);
+    m
 }
 
 /// Trains (or resumes) a run; see the module docs.
