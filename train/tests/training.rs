@@ -193,6 +193,8 @@ fn checkpoint_round_trip_gives_identical_outputs() {
 /// eight views), with the boundary stand-in sketch while shards have none:
 /// the small preset's network at 64x64 must cut the training loss by 80%
 /// within 150 steps and reach a silhouette IoU above 0.9 on those samples.
+const STEPS: usize = 120;
+
 #[test]
 fn small_preset_overfits_eight_example_samples() {
     let dir = tempfile::tempdir().unwrap();
@@ -201,8 +203,9 @@ fn small_preset_overfits_eight_example_samples() {
     let shards = common::repack(&rendered, &keys, dir.path());
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/sr-small.toml");
     let mut cfg = SrConfig::read(&root).unwrap();
-    cfg.train.steps = 150;
+    cfg.train.steps = STEPS;
     cfg.train.checkpoint_every = 0;
+    cfg.train.validate_every = 1000;
     cfg.train.val_max_samples = 0;
     let run = dir.path().join("run");
     let s = train(&options(cfg, &shards, &run)).unwrap();
@@ -215,6 +218,8 @@ fn small_preset_overfits_eight_example_samples() {
     let first = steps[0];
     let last = steps[steps.len() - 5..].iter().sum::<f64>() / 5.0;
     let v = s.last_val.unwrap();
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("metrics.json")).unwrap()).unwrap();
+    eprintln!("{}", m["epochs"][m["epochs"].as_array().unwrap().len() - 1]);
     eprintln!("overfit: loss {first:.4} -> {last:.4} ({:.1}%), IoU {:.4}, F1 {:?}, {:.0} s", 100.0 * (1.0 - last / first), v.iou, v.line_f1, s.seconds);
     assert!(last <= 0.2 * first, "loss {first} -> {last}");
     assert!(v.iou > 0.9, "IoU {}", v.iou);
