@@ -112,7 +112,8 @@ pub fn run(o: &BenchOptions) -> Result<BenchResult> {
         let loss = if full {
             sr_loss(out, &tb, &vgg, &LossConfig::default()).total
         } else {
-            (channel(&out, SKETCH) - tb.sketch.clone()).abs().mean() + (channel(&out, SILHOUETTE) - tb.mask.clone()).abs().mean()
+            (channel(&out, SKETCH) - tb.sketch.clone()).abs().mean()
+                + (channel(&out, SILHOUETTE) - tb.mask.clone()).abs().mean()
         };
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         let model = optim.step(1e-4, model, grads);

@@ -128,7 +128,9 @@ pub fn latest(run: &Path) -> Result<Option<PathBuf>> {
 pub fn load_model(dir: &Path, model: SrNet) -> Result<SrNet> {
     let p = dir.join("model.bpk");
     let record = ModuleRecord::load(&p).map_err(|e| anyhow!("{}: {e}", p.display()))?;
-    model.try_load_record(record).map_err(|e| anyhow!("{}: {e} (was it trained with another model config?)", p.display()))
+    model
+        .try_load_record(record)
+        .map_err(|e| anyhow!("{}: {e} (was it trained with another model config?)", p.display()))
 }
 
 /// Loads the optimiser state of checkpoint `dir`.

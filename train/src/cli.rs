@@ -121,7 +121,15 @@ pub fn main_with(cli: Cli) -> Result<i32> {
                     Some(c) => SrConfig::read(&c)?.model,
                     None => ModelConfig::paper(),
                 };
-                let o = crate::bench::BenchOptions { model, batch, steps, perceptual_steps, inference_runs, shards, backend };
+                let o = crate::bench::BenchOptions {
+                    model,
+                    batch,
+                    steps,
+                    perceptual_steps,
+                    inference_runs,
+                    shards,
+                    backend,
+                };
                 println!("{}", serde_json::to_string_pretty(&crate::bench::run(&o)?)?);
                 Ok(0)
             }

@@ -285,7 +285,15 @@ impl EpochStream {
                     .expect("spawn decoder thread"),
             );
         }
-        Self { out: Some(out_rx), credits: Some(credit_tx), pending: BTreeMap::new(), next: 0, finished: false, threads, stats }
+        Self {
+            out: Some(out_rx),
+            credits: Some(credit_tx),
+            pending: BTreeMap::new(),
+            next: 0,
+            finished: false,
+            threads,
+            stats,
+        }
     }
 }
 
@@ -343,7 +351,11 @@ impl Drop for EpochStream {
 
 /// Reads a shard's bytes, checks them against the manifest and splits them into samples.
 fn open_shard(info: &ShardInfo, verify: bool) -> Result<Vec<RawSample>, ShardError> {
-    let bytes = std::fs::read(&info.path).map_err(|e| ShardError { shard: info.path.clone(), key: None, what: e.to_string() })?;
+    let bytes = std::fs::read(&info.path).map_err(|e| ShardError {
+        shard: info.path.clone(),
+        key: None,
+        what: e.to_string(),
+    })?;
     if verify {
         let got = sha256_hex(&bytes);
         if got != info.sha256 {
@@ -447,8 +459,9 @@ fn decoder(work: Receiver<Work>, out: Sender<Done>, opts: StreamOptions, stats: 
                     Err(ShardError {
                         shard: (*shard).clone(),
                         key: Some(d.key.clone()),
-                        what: "no sketch.png (has the NPR stage run?); data.missing_sketch = \"mask\" trains without it"
-                            .into(),
+                        what:
+                            "no sketch.png (has the NPR stage run?); data.missing_sketch = \"mask\" trains without it"
+                                .into(),
                     }),
                 ),
                 decoded => match decoded.and_then(|d| Sample::from_decoded(&d, &shard, opts.resolution)) {

@@ -110,8 +110,10 @@ impl Accumulator {
         let n = self.samples.max(1) as f64;
         let ns = self.sketch_samples as f64;
         let has = self.sketch_samples > 0;
-        let precision = has.then(|| if self.pred_lines == 0 { 0.0 } else { self.pred_correct as f64 / self.pred_lines as f64 });
-        let recall = has.then(|| if self.true_lines == 0 { 1.0 } else { self.true_found as f64 / self.true_lines as f64 });
+        let precision =
+            has.then(|| if self.pred_lines == 0 { 0.0 } else { self.pred_correct as f64 / self.pred_lines as f64 });
+        let recall =
+            has.then(|| if self.true_lines == 0 { 1.0 } else { self.true_found as f64 / self.true_lines as f64 });
         let f1 = match (precision, recall) {
             (Some(p), Some(r)) if p + r > 0.0 => Some(2.0 * p * r / (p + r)),
             (Some(_), Some(_)) => Some(0.0),

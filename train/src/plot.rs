@@ -78,12 +78,11 @@ fn fmt(v: f64) -> String {
 /// step, `train` and `val` = `(step, loss)` at the end of each epoch.
 pub fn loss_plot(title: &str, steps: &[(f64, f64)], train: &[(f64, f64)], val: &[(f64, f64)]) -> (Vec<u8>, u32, u32) {
     let mut cv = Canvas { rgb: [BG].repeat(W * H).concat() };
-    let series =
-        [Series { points: steps, color: STEP, dots: false }, Series { points: train, color: TRAIN, dots: true }, Series {
-            points: val,
-            color: VAL,
-            dots: true,
-        }];
+    let series = [
+        Series { points: steps, color: STEP, dots: false },
+        Series { points: train, color: TRAIN, dots: true },
+        Series { points: val, color: VAL, dots: true },
+    ];
     let all = series.iter().flat_map(|s| s.points.iter()).filter(|p| p.1.is_finite() && p.1 > 0.0);
     let (mut xmax, mut lo, mut hi) = (1.0f64, f64::INFINITY, f64::NEG_INFINITY);
     for &(x, y) in all {

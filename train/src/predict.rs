@@ -45,11 +45,30 @@ pub fn read_normal(path: &Path, r: usize) -> Result<Vec<f32>> {
 }
 
 fn to_l8(p: &[f32], binary: bool) -> Vec<u8> {
-    p.iter().map(|&v| if binary { if v > 0.5 { 255 } else { 0 } } else { (v.clamp(0.0, 1.0) * 255.0).round() as u8 }).collect()
+    p.iter()
+        .map(|&v| {
+            if binary {
+                if v > 0.5 {
+                    255
+                } else {
+                    0
+                }
+            } else {
+                (v.clamp(0.0, 1.0) * 255.0).round() as u8
+            }
+        })
+        .collect()
 }
 
 /// Renders `normal` with the run's newest checkpoint into `out` (sketch) and `silhouette`.
-pub fn predict(run: &Path, normal: &Path, out: &Path, silhouette: Option<&Path>, binary: bool, backend: Backend) -> Result<()> {
+pub fn predict(
+    run: &Path,
+    normal: &Path,
+    out: &Path,
+    silhouette: Option<&Path>,
+    binary: bool,
+    backend: Backend,
+) -> Result<()> {
     let (cfg, model) = load_run(run, backend)?;
     let r = cfg.model.resolution;
     let x = read_normal(normal, r)?;

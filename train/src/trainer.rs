@@ -12,7 +12,7 @@ use crate::loss::sr_loss;
 use crate::metrics::{Accumulator, SplitMetrics};
 use crate::report::{EpochRow, History, StepRow};
 use crate::unet::SrNet;
-use crate::vgg::{VggProvenance, Vgg16Features};
+use crate::vgg::{Vgg16Features, VggProvenance};
 use anyhow::{anyhow, bail, Context, Result};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
@@ -122,7 +122,13 @@ pub fn git_revision() -> (String, Option<bool>) {
 }
 
 /// Validation of `model` on (up to `val_max_samples` of) `split`, in manifest order.
-pub fn validate(model: &SrNet, vgg: &Vgg16Features, split: &Split, cfg: &SrConfig, skip_corrupt: bool) -> Result<SplitMetrics> {
+pub fn validate(
+    model: &SrNet,
+    vgg: &Vgg16Features,
+    split: &Split,
+    cfg: &SrConfig,
+    skip_corrupt: bool,
+) -> Result<SplitMetrics> {
     let m = model.valid();
     let vgg = vgg.valid();
     let device = m.head.weight.device();
@@ -243,15 +249,21 @@ pub fn train(o: &TrainOptions) -> Result<RunSummary> {
             o.out.display()
         ),
         (true, Some(dir)) => {
-            let old: RunInfo = serde_json::from_slice(
-                &std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?,
-            )
-            .with_context(|| format!("{}", info_path.display()))?;
+            let old: RunInfo =
+                serde_json::from_slice(&std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?)
+                    .with_context(|| format!("{}", info_path.display()))?;
             if old.config_sha256 != info.config_sha256 {
-                bail!("{}: the run was trained with another config; resume it with the config in its config.toml", o.out.display());
+                bail!(
+                    "{}: the run was trained with another config; resume it with the config in its config.toml",
+                    o.out.display()
+                );
             }
             if old.manifest_sha256 != info.manifest_sha256 {
-                bail!("{}: the shards' manifest changed since the run started ({})", o.out.display(), o.shards.display());
+                bail!(
+                    "{}: the shards' manifest changed since the run started ({})",
+                    o.out.display(),
+                    o.shards.display()
+                );
             }
             model = checkpoint::load_model(&dir, model)?;
             optim = checkpoint::load_optimizer(&dir, optim)?;
@@ -423,7 +435,8 @@ pub fn train(o: &TrainOptions) -> Result<RunSummary> {
 /// Loads the newest checkpoint of a run for inference (on a plain device).
 pub fn load_run(run: &Path, backend: Backend) -> Result<(SrConfig, SrNet)> {
     let cfg = SrConfig::read(&run.join("config.toml"))?;
-    let dir = checkpoint::latest(run)?.ok_or_else(|| anyhow!("{}: no checkpoint (checkpoints/latest)", run.display()))?;
+    let dir =
+        checkpoint::latest(run)?.ok_or_else(|| anyhow!("{}: no checkpoint (checkpoints/latest)", run.display()))?;
     let device = backend.device();
     device.seed(cfg.train.seed);
     let model = checkpoint::load_model(&dir, SrNet::new(&cfg.model, &device))?;

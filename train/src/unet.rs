@@ -77,7 +77,10 @@ pub struct Up {
 /// `Upsample(scale_factor=2, mode="bilinear", align_corners=True)`).
 pub fn upsample2(x: Tensor<4>) -> Tensor<4> {
     let [_, _, h, w] = x.dims();
-    interpolate(x, InterpolateOptions::new(InterpolateMode::Bilinear).with_align_corners(true).with_output_size([2 * h, 2 * w]))
+    interpolate(
+        x,
+        InterpolateOptions::new(InterpolateMode::Bilinear).with_align_corners(true).with_output_size([2 * h, 2 * w]),
+    )
 }
 
 impl Up {

@@ -140,8 +140,10 @@ impl Vgg16Features {
     /// From the config's `vgg_weights` (empty = random, with a warning).
     pub fn from_config(weights: &str, device: &Device) -> Result<(Self, VggProvenance)> {
         if weights.is_empty() {
-            let warning = "no VGG16 weights file (loss.vgg_weights): the perceptual term uses random frozen features".to_string();
-            let prov = VggProvenance { file: None, sha256: None, format: "random".into(), unused: 0, warning: Some(warning) };
+            let warning =
+                "no VGG16 weights file (loss.vgg_weights): the perceptual term uses random frozen features".to_string();
+            let prov =
+                VggProvenance { file: None, sha256: None, format: "random".into(), unused: 0, warning: Some(warning) };
             return Ok((Self::random(device), prov));
         }
         Self::load(Path::new(weights), device)

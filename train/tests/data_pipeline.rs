@@ -22,7 +22,8 @@ const OBJECTS: [(&str, &str, usize); 6] = [
 ];
 
 fn opts(shuffle: bool, buffer: usize, open: usize, workers: usize, prefetch: usize) -> StreamOptions {
-    let d = DataConfig { shuffle, shuffle_buffer: buffer, open_shards: open, workers, prefetch, ..DataConfig::default() };
+    let d =
+        DataConfig { shuffle, shuffle_buffer: buffer, open_shards: open, workers, prefetch, ..DataConfig::default() };
     StreamOptions::new(&d, 16, 42, false)
 }
 
@@ -36,8 +37,11 @@ fn every_sample_once_per_epoch_within_bounds() {
     let shards = common::synthetic_shards(dir.path(), &OBJECTS, 16, true);
     let split = Split::open(&shards, "train").unwrap();
     assert_eq!(split.samples(), 28);
-    let all: BTreeSet<String> =
-        OBJECTS.iter().filter(|o| o.1 == "train").flat_map(|(o, _, n)| (0..*n).map(move |v| format!("{o}_l0_v{v:02}"))).collect();
+    let all: BTreeSet<String> = OBJECTS
+        .iter()
+        .filter(|o| o.1 == "train")
+        .flat_map(|(o, _, n)| (0..*n).map(move |v| format!("{o}_l0_v{v:02}")))
+        .collect();
     let o = opts(true, 5, 3, 2, 4);
     let mut orders = Vec::new();
     for epoch in 0..3 {
@@ -69,8 +73,11 @@ fn deterministic_mode_is_manifest_order() {
     let a = keys(&split, &o, 0, 0);
     let b = keys(&split, &o, 5, 0);
     assert_eq!(a, b);
-    let expected: Vec<String> =
-        OBJECTS.iter().filter(|o| o.1 == "train").flat_map(|(o, _, n)| (0..*n).map(move |v| format!("{o}_l0_v{v:02}"))).collect();
+    let expected: Vec<String> = OBJECTS
+        .iter()
+        .filter(|o| o.1 == "train")
+        .flat_map(|(o, _, n)| (0..*n).map(move |v| format!("{o}_l0_v{v:02}")))
+        .collect();
     assert_eq!(a, expected);
     // Keeping 10 evenly spread samples.
     let mut k = o.clone();

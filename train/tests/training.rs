@@ -111,7 +111,11 @@ fn resume_after_a_stop_gives_the_same_weights() {
     assert_eq!(outputs(&ma, 16), outputs(&mb, 16));
     // The logged losses agree too (all but the timing columns).
     let strip = |p: PathBuf| -> Vec<String> {
-        std::fs::read_to_string(p).unwrap().lines().map(|l| l.split(',').take(14).collect::<Vec<_>>().join(",")).collect()
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').take(14).collect::<Vec<_>>().join(","))
+            .collect()
     };
     assert_eq!(strip(a.join("metrics.csv")), strip(b.join("metrics.csv")));
     assert_eq!(std::fs::read(a.join("steps.csv")).unwrap(), std::fs::read(b.join("steps.csv")).unwrap());
@@ -220,7 +224,13 @@ fn small_preset_overfits_eight_example_samples() {
     let v = s.last_val.unwrap();
     let m: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("metrics.json")).unwrap()).unwrap();
     eprintln!("{}", m["epochs"][m["epochs"].as_array().unwrap().len() - 1]);
-    eprintln!("overfit: loss {first:.4} -> {last:.4} ({:.1}%), IoU {:.4}, F1 {:?}, {:.0} s", 100.0 * (1.0 - last / first), v.iou, v.line_f1, s.seconds);
+    eprintln!(
+        "overfit: loss {first:.4} -> {last:.4} ({:.1}%), IoU {:.4}, F1 {:?}, {:.0} s",
+        100.0 * (1.0 - last / first),
+        v.iou,
+        v.line_f1,
+        s.seconds
+    );
     assert!(last <= 0.2 * first, "loss {first} -> {last}");
     assert!(v.iou > 0.9, "IoU {}", v.iou);
 }

@@ -36,7 +36,11 @@ fn write_safetensors(path: &Path) {
     let mut tensors: Vec<(String, Vec<usize>, Vec<f32>)> = Vec::new();
     for (idx, cin, cout) in ALL_CONVS {
         let n = cout * cin * 9;
-        tensors.push((format!("features.{idx}.weight"), vec![cout, cin, 3, 3], (0..n).map(|p| value(idx, p)).collect()));
+        tensors.push((
+            format!("features.{idx}.weight"),
+            vec![cout, cin, 3, 3],
+            (0..n).map(|p| value(idx, p)).collect(),
+        ));
         tensors.push((format!("features.{idx}.bias"), vec![cout], (0..cout).map(|p| -value(idx, p)).collect()));
     }
     tensors.push(("classifier.6.bias".into(), vec![10], vec![0.5; 10]));
@@ -44,7 +48,10 @@ fn write_safetensors(path: &Path) {
     let mut offset = 0usize;
     for (name, shape, data) in &tensors {
         let len = data.len() * 4;
-        header.insert(name.clone(), serde_json::json!({"dtype": "F32", "shape": shape, "data_offsets": [offset, offset + len]}));
+        header.insert(
+            name.clone(),
+            serde_json::json!({"dtype": "F32", "shape": shape, "data_offsets": [offset, offset + len]}),
+        );
         offset += len;
     }
     let mut h = serde_json::to_vec(&serde_json::Value::Object(header)).unwrap();
@@ -90,7 +97,8 @@ fn safetensors_vgg16_loads_with_torchvision_layer_mapping() {
     let bad = dir.path().join("bad.safetensors");
     let bytes = std::fs::read(&p).unwrap();
     let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
-    let header = String::from_utf8(bytes[8..8 + n].to_vec()).unwrap().replace("features.19.weight", "features.99.weight");
+    let header =
+        String::from_utf8(bytes[8..8 + n].to_vec()).unwrap().replace("features.19.weight", "features.99.weight");
     let mut out = bytes[..8].to_vec();
     out.extend(header.as_bytes());
     out.extend(&bytes[8 + n..]);

@@ -5,14 +5,23 @@
 
 use rdsr_formats::camera::{Camera, CameraRecord};
 use rdsr_formats::hash::{json_sha256, sha256_hex};
-use rdsr_formats::meta::{Generator, Manifest, ManifestShard, Normalisation, Pca, SampleMeta, Source, View, SCHEMA_VERSION};
+use rdsr_formats::meta::{
+    Generator, Manifest, ManifestShard, Normalisation, Pca, SampleMeta, Source, View, SCHEMA_VERSION,
+};
 use rdsr_formats::png::{encode_l16, encode_l8, encode_rgb8};
 use rdsr_formats::shard::{read_shard, ShardWriter};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 pub fn sample_meta(key: &str, object: &str, split: &str, size: u32, has_sketch: bool) -> SampleMeta {
-    let cam = Camera { position: [0.0, 0.0, 3.0], target: [0.0; 3], up: [0.0, 1.0, 0.0], fov_y_deg: 50.0, width: size, height: size };
+    let cam = Camera {
+        position: [0.0, 0.0, 3.0],
+        target: [0.0; 3],
+        up: [0.0, 1.0, 0.0],
+        fov_y_deg: 50.0,
+        width: size,
+        height: size,
+    };
     let rec = CameraRecord::new(cam, 0.1, 10.0);
     let ident = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
     SampleMeta {
@@ -45,7 +54,14 @@ pub fn sample_meta(key: &str, object: &str, split: &str, size: u32, has_sketch: 
 }
 
 /// The members of a synthetic sample: a disc whose radius depends on `seed`.
-pub fn synthetic_members(key: &str, object: &str, split: &str, size: u32, seed: usize, sketch: bool) -> Vec<(&'static str, Vec<u8>)> {
+pub fn synthetic_members(
+    key: &str,
+    object: &str,
+    split: &str,
+    size: u32,
+    seed: usize,
+    sketch: bool,
+) -> Vec<(&'static str, Vec<u8>)> {
     let s = size as usize;
     let rad = s as f64 * (0.2 + 0.05 * (seed % 5) as f64);
     let c = s as f64 / 2.0;
@@ -164,7 +180,9 @@ pub fn boundary(mask: &[u8], s: usize) -> Vec<u8> {
             if mask[i * s + j] == 0 {
                 continue;
             }
-            let bg = |y: isize, x: isize| y < 0 || x < 0 || y >= s as isize || x >= s as isize || mask[y as usize * s + x as usize] == 0;
+            let bg = |y: isize, x: isize| {
+                y < 0 || x < 0 || y >= s as isize || x >= s as isize || mask[y as usize * s + x as usize] == 0
+            };
             let (y, x) = (i as isize, j as isize);
             if bg(y - 1, x) || bg(y + 1, x) || bg(y, x - 1) || bg(y, x + 1) {
                 out[i * s + j] = 255;
@@ -184,8 +202,11 @@ pub fn repack(rendered: &Path, keys: &[String], root: &Path) -> PathBuf {
         let mut w = ShardWriter::new();
         for s in samples.iter().filter(|s| keys.contains(&s.key)) {
             let d = s.decode(rendered).unwrap();
-            let mut members: Vec<(&str, Vec<u8>)> =
-                s.members.iter().map(|(e, b)| (rdsr_formats::shard::MEMBERS.iter().find(|m| *m == e).copied().unwrap(), b.clone())).collect();
+            let mut members: Vec<(&str, Vec<u8>)> = s
+                .members
+                .iter()
+                .map(|(e, b)| (rdsr_formats::shard::MEMBERS.iter().find(|m| *m == e).copied().unwrap(), b.clone()))
+                .collect();
             if d.sketch.is_none() {
                 members.push(("sketch.png", encode_l8(&boundary(&d.mask, d.width as usize), d.width, d.height)));
             }
