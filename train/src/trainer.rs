@@ -304,6 +304,8 @@ pub fn train(o: &TrainOptions) -> Result<RunSummary> {
             .expect("valid template"),
     );
     pb.set_position(state.step as u64);
+    // Lines above the bar on a terminal; plain lines in a log (the bar is hidden there).
+    let say = |line: String| if pb.is_hidden() { eprintln!("{line}") } else { pb.println(line) };
     let session = Instant::now();
     let seconds_before = state.seconds;
     let (mut session_steps, mut session_samples) = (0usize, 0usize);
@@ -369,7 +371,7 @@ pub fn train(o: &TrainOptions) -> Result<RunSummary> {
         // The end of an epoch (or of the steps).
         let skipped = state.skipped + stats.skipped.load(Ordering::Relaxed);
         for why in stats.skip_reasons.lock().unwrap().iter() {
-            pb.println(format!("skipped: {why}"));
+            say(format!("skipped: {why}"));
         }
         let last = done || state.epoch + 1 >= epochs;
         let every = cfg.train.validate_every;
@@ -399,7 +401,7 @@ pub fn train(o: &TrainOptions) -> Result<RunSummary> {
             if skipped > 0 {
                 line += &format!(", {skipped} skipped");
             }
-            pb.println(line);
+            say(line);
         }
         state.history.epochs.push(row);
         state.epoch += 1;
