@@ -1,6 +1,7 @@
-//! Training end to end: overfitting 8 samples of the example data, the
-//! checkpoint round trip, `--resume` bit for bit, the run folder's files,
-//! and `rdsr-train sr predict`.
+//! `--resume` after a stop gives the same weights, bit for bit, as an
+//! uninterrupted run; the run folder's files; `rdsr-train sr predict`.
+//! Alone in its test binary: Burn's device RNG and rayon's pool are
+//! process-wide, so a training in a parallel test would change the draws.
 
 mod common;
 
@@ -162,75 +163,4 @@ fn resume_after_a_stop_gives_the_same_weights() {
         let img = image::open(p).unwrap();
         assert_eq!((img.width(), img.height(), img.color()), (16, 16, image::ColorType::L8));
     }
-}
-
-#[test]
-fn checkpoint_round_trip_gives_identical_outputs() {
-    let dir = tempfile::tempdir().unwrap();
-    let shards = common::synthetic_shards(dir.path(), &OBJECTS, 32, true);
-    let mut cfg = tiny_config(32, 3);
-    cfg.train.checkpoint_every = 0;
-    let run = dir.path().join("run");
-    train(&options(cfg.clone(), &shards, &run)).unwrap();
-    let m1 = load_latest(&run, &cfg);
-    // Train mode (batch statistics) and eval mode (running statistics) both agree.
-    let ad = Device::flex().autodiff();
-    let m2 = rdsr_train::checkpoint::load_model(
-        &rdsr_train::checkpoint::latest(&run).unwrap().unwrap(),
-        SrNet::new(&cfg.model, &ad),
-    )
-    .unwrap();
-    assert_eq!(outputs(&m1, 32), outputs(&m2.valid(), 32));
-    let t1 = m2.forward(input(32, &ad)).into_data().try_to_vec::<f32>().unwrap();
-    let m3 = rdsr_train::checkpoint::load_model(
-        &rdsr_train::checkpoint::latest(&run).unwrap().unwrap(),
-        SrNet::new(&cfg.model, &ad),
-    )
-    .unwrap();
-    assert_eq!(t1, m3.forward(input(32, &ad)).into_data().try_to_vec::<f32>().unwrap());
-    // Running statistics moved away from their initial values, and were saved.
-    let fresh = weights(&SrNet::new(&cfg.model, &Device::flex()));
-    assert_ne!(weights(&m1), fresh);
-}
-
-/// Overfitting 8 samples of the example data (the blob `lumpy`, level 0,
-/// eight views), with the boundary stand-in sketch while shards have none:
-/// the small preset's network at 64x64 must cut the training loss by 80%
-/// within 150 steps and reach a silhouette IoU above 0.9 on those samples.
-const STEPS: usize = 120;
-
-#[test]
-fn small_preset_overfits_eight_example_samples() {
-    let dir = tempfile::tempdir().unwrap();
-    let rendered = common::render_example(&dir.path().join("render"), "blob", "lumpy");
-    let keys: Vec<String> = [0, 5, 10, 14, 19, 23, 28, 33].iter().map(|v| format!("blob-lumpy_l0_v{v:02}")).collect();
-    let shards = common::repack(&rendered, &keys, dir.path());
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/sr-small.toml");
-    let mut cfg = SrConfig::read(&root).unwrap();
-    cfg.train.steps = STEPS;
-    cfg.train.checkpoint_every = 0;
-    cfg.train.validate_every = 1000;
-    cfg.train.val_max_samples = 0;
-    let run = dir.path().join("run");
-    let s = train(&options(cfg, &shards, &run)).unwrap();
-    let steps: Vec<f64> = std::fs::read_to_string(run.join("steps.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
-        .collect();
-    let first = steps[0];
-    let last = steps[steps.len() - 5..].iter().sum::<f64>() / 5.0;
-    let v = s.last_val.unwrap();
-    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("metrics.json")).unwrap()).unwrap();
-    eprintln!("{}", m["epochs"][m["epochs"].as_array().unwrap().len() - 1]);
-    eprintln!(
-        "overfit: loss {first:.4} -> {last:.4} ({:.1}%), IoU {:.4}, F1 {:?}, {:.0} s",
-        100.0 * (1.0 - last / first),
-        v.iou,
-        v.line_f1,
-        s.seconds
-    );
-    assert!(last <= 0.2 * first, "loss {first} -> {last}");
-    assert!(v.iou > 0.9, "IoU {}", v.iou);
 }
