@@ -66,7 +66,7 @@ def draw(tmp, mesh, cam, lines="all", svg=False, name=None):
     if svg:
         args += ["--svg", tmp / f"{name}.svg"]
     p = run(*args)
-    assert re.search(r"[\d.]+ ms \(median of 1\)", p.stdout + p.stderr), p.stdout + p.stderr
+    assert re.search(r"[\d.]+ ms in all = read [\d.]+ \+ prepare [\d.]+ \+ draw [\d.]+ \(\+ write\), medians of 1;", p.stdout + p.stderr), p.stdout + p.stderr
     img = Image.open(out)
     assert img.mode == "L", img.mode
     assert img.size == (cam["width"], cam["height"]), (img.size, cam)
