@@ -69,3 +69,16 @@ def cpu_and_memory():
         if line.startswith("MemTotal"):
             mem = f"{int(line.split()[1]) / 1024 / 1024:.1f} GiB"
     return cpu, mem
+
+
+def prepare(bins, collection, out, logdir, name, cwd):
+    """`rdsr-prep run` + `rdsr-views run` of a collection into out (the stages before the one a
+    benchmark times); returns their timings, raises with the log's tail when one fails."""
+    t = {}
+    for stage, args in [("prep", ["run", "--collection", collection, "--out", out, "--quiet"]),
+                        ("views", ["run", "--out", out, "--quiet"])]:
+        r = timed([bins / f"rdsr-{stage}", *args], logdir / f"{name}-{stage}.log", cwd=cwd)
+        if r["rc"] != 0:
+            raise RuntimeError(f"rdsr-{stage} exited {r['rc']}:\n{tail(logdir / f'{name}-{stage}.log')}")
+        t[stage] = r
+    return t

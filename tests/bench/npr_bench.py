@@ -48,7 +48,7 @@ from PIL import Image, ImageDraw, ImageFont
 from scipy.ndimage import binary_erosion, distance_transform_edt
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import TIME, cpu_and_memory, git_revision, load, tail, timed  # noqa: E402
+from benchlib import TIME, cpu_and_memory, git_revision, load, prepare, tail, timed  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 from conftest import BIN, PSB_SAMPLE, PSB_ZIP, ROOT, read_ply  # noqa: E402
@@ -148,18 +148,6 @@ def copy_inputs(work):
     return d, cfg
 
 
-def prepare(bins, collection, out, logdir, name):
-    """prep + views of a collection into out (not part of any figure but the log)."""
-    t = {}
-    for stage, args in [("prep", ["run", "--collection", collection, "--out", out, "--quiet"]),
-                        ("views", ["run", "--out", out, "--quiet"])]:
-        r = timed([bins / f"rdsr-{stage}", *args], logdir / f"{name}-{stage}.log", cwd=ROOT)
-        if r["rc"] != 0:
-            raise RuntimeError(f"rdsr-{stage} exited {r['rc']}:\n{tail(logdir / f'{name}-{stage}.log')}")
-        t[stage] = r
-    return t
-
-
 # --- a. full collection ----------------------------------------------------------
 
 
@@ -202,7 +190,7 @@ def count_sketches(out):
 def bench_full(bins, cfg, work, logdir, cap):
     out = work / "a"
     log(f"a: prep + views of {PSB_ZIP} -> {out} (untimed)")
-    pv = prepare(bins, PSB_ZIP, out, logdir, "a")
+    pv = prepare(bins, PSB_ZIP, out, logdir, "a", cwd=ROOT)
     n_obj = len(json.loads((out / "objects.json").read_text())["objects"])
     load0 = load()
     log(f"a: rdsr-npr run over {n_obj} objects (cap {cap:.0f} s), load {load0}")
@@ -449,7 +437,7 @@ def bench_per_image(bins, cfg, blender, work, logdir, only=None):
         raise RuntimeError("blender not found (Debian package `blender`; run as root or drop --no-install)")
     out = work / "b"
     log(f"b: prep + views of {PSB_SAMPLE} -> {out} (untimed)")
-    prepare(bins, PSB_SAMPLE, out, logdir, "b")
+    prepare(bins, PSB_SAMPLE, out, logdir, "b", cwd=ROOT)
     jobs = images_for(out, work, only)
     if not jobs:
         raise RuntimeError(f"no psb-sample object matches --objects {' '.join(only or [])}")

@@ -31,7 +31,7 @@ import traceback
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import TIME, cpu_and_memory, git_revision, load, tail, timed  # noqa: E402
+from benchlib import TIME, cpu_and_memory, git_revision, load, prepare, tail, timed  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 
@@ -97,18 +97,6 @@ def copy_bins(work):
     return d
 
 
-def prepare(bins, collection, out, logdir, name):
-    """prep + views of a collection into out; returns their timings."""
-    t = {}
-    for stage, args in [("prep", ["run", "--collection", collection, "--out", out, "--quiet"]),
-                        ("views", ["run", "--out", out, "--quiet"])]:
-        r = timed([bins / f"rdsr-{stage}", *args], logdir / f"{name}-{stage}.log", cwd=ROOT)
-        if r["rc"] != 0:
-            raise RuntimeError(f"rdsr-{stage} exited {r['rc']}:\n{tail(logdir / f'{name}-{stage}.log')}")
-        t[stage] = r
-    return t
-
-
 def ms(x):
     return f"{1e3 * x:.2f}"
 
@@ -151,7 +139,7 @@ def mitsuba_times(out, obj):
 def bench_per_image(bins, work, logdir):
     out = work / "a"
     log(f"a: prep + views of {PSB_SAMPLE} -> {out}")
-    prepare(bins, PSB_SAMPLE, out, logdir, "a")
+    prepare(bins, PSB_SAMPLE, out, logdir, "a", cwd=ROOT)
     objects = [o["object"] for o in json.loads((out / "objects.json").read_text())["objects"]]
     variant = M.set_variant(("llvm_ad_rgb",))
     rows = []
@@ -231,7 +219,7 @@ def shard_stats(out):
 def bench_full(bins, work, logdir, cap):
     out = work / "b"
     log(f"b: prep + views of {PSB_ZIP} -> {out}")
-    pv = prepare(bins, PSB_ZIP, out, logdir, "b")
+    pv = prepare(bins, PSB_ZIP, out, logdir, "b", cwd=ROOT)
     n_obj = len(json.loads((out / "objects.json").read_text())["objects"])
     load0 = load()
     log(f"b: rdsr-render run over {n_obj} objects (cap {cap:.0f} s), load {load0}")
