@@ -101,7 +101,7 @@ pub fn sr_loss(out: Tensor<4>, batch: &TensorBatch, vgg: &Vgg16Features, w: &Los
 mod tests {
     use super::*;
     use crate::data::{HostBatch, Item, Sample};
-    use burn::tensor::{Device, TensorData};
+    use burn::tensor::Device;
     use std::path::PathBuf;
 
     fn batch(with_sketch: &[bool], r: usize) -> HostBatch {
@@ -160,6 +160,5 @@ mod tests {
         let out = Tensor::cat(vec![tb.sketch.clone(), tb.mask.clone()], 1);
         let v = sr_loss(out, &tb, &vgg, &LossConfig::default()).values();
         assert!(v.total.abs() < 1e-9, "{v:?}");
-        let _ = TensorData::new(vec![0f32], [1]);
     }
 }

@@ -4,23 +4,11 @@
 
 mod common;
 
-use rdsr_train::backend::Backend;
-use rdsr_train::config::SrConfig;
-use rdsr_train::trainer::{train, TrainOptions};
-use std::path::Path;
+use common::*;
 
-fn options(cfg: SrConfig, shards: &Path, out: &Path) -> TrainOptions {
-    TrainOptions {
-        config: cfg,
-        shards: shards.into(),
-        out: out.into(),
-        resume: false,
-        skip_corrupt: false,
-        backend: Backend::Flex,
-        stop_after: None,
-        progress: false,
-    }
-}
+use rdsr_train::config::SrConfig;
+use rdsr_train::trainer::train;
+use std::path::Path;
 
 /// Overfitting 8 samples of the example data (the blob `lumpy`, level 0,
 /// eight views, with their NPR sketches): the small preset (32x32) must cut
