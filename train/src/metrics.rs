@@ -4,6 +4,9 @@
 //! within 1 px: a predicted line pixel (> 0.5) is correct when a
 //! ground-truth line pixel lies in its 3x3 neighbourhood, a ground-truth
 //! line pixel is found when a predicted one does (sums over the split).
+//! The same F1 of the true silhouette taken as the sketch is reported
+//! next to it: at low resolution most object pixels lie within 1 px of a
+//! line, so that floor is high, and a trained network must beat it.
 
 use crate::loss::LossValues;
 use serde::{Deserialize, Serialize};
@@ -22,6 +25,10 @@ pub struct Accumulator {
     pred_correct: u64,
     true_lines: u64,
     true_found: u64,
+    /// The same counts with the true silhouette as the predicted sketch.
+    sil_correct: u64,
+    sil_lines: u64,
+    sil_found: u64,
 }
 
 /// The metrics of one split.
@@ -37,6 +44,9 @@ pub struct SplitMetrics {
     pub line_precision: Option<f64>,
     pub line_recall: Option<f64>,
     pub line_f1: Option<f64>,
+    /// Line F1 of the true silhouette taken as the sketch (the floor to beat).
+    #[serde(default)]
+    pub line_f1_silhouette: Option<f64>,
 }
 
 /// Intersection over union of two binary masks (1 when both are empty).
@@ -102,6 +112,10 @@ impl Accumulator {
                 let (f, m) = within_1px(&ts, &ps, r);
                 self.true_found += f;
                 self.true_lines += m;
+                let (c, n) = within_1px(&tm, &ts, r);
+                self.sil_correct += c;
+                self.sil_lines += n;
+                self.sil_found += within_1px(&ts, &tm, r).0;
             }
         }
     }
@@ -110,15 +124,8 @@ impl Accumulator {
         let n = self.samples.max(1) as f64;
         let ns = self.sketch_samples as f64;
         let has = self.sketch_samples > 0;
-        let precision =
-            has.then(|| if self.pred_lines == 0 { 0.0 } else { self.pred_correct as f64 / self.pred_lines as f64 });
-        let recall =
-            has.then(|| if self.true_lines == 0 { 1.0 } else { self.true_found as f64 / self.true_lines as f64 });
-        let f1 = match (precision, recall) {
-            (Some(p), Some(r)) if p + r > 0.0 => Some(2.0 * p * r / (p + r)),
-            (Some(_), Some(_)) => Some(0.0),
-            _ => None,
-        };
+        let (precision, recall, f1) = prf(has, self.pred_correct, self.pred_lines, self.true_found, self.true_lines);
+        let (_, _, f1_sil) = prf(has, self.sil_correct, self.sil_lines, self.sil_found, self.true_lines);
         SplitMetrics {
             samples: self.samples,
             loss: self.loss_sum / n,
@@ -129,8 +136,20 @@ impl Accumulator {
             line_precision: precision,
             line_recall: recall,
             line_f1: f1,
+            line_f1_silhouette: f1_sil,
         }
     }
+}
+
+/// Precision, recall and F1 from the tolerant counts (`None` without sketches).
+fn prf(has: bool, correct: u64, predicted: u64, found: u64, truth: u64) -> (Option<f64>, Option<f64>, Option<f64>) {
+    if !has {
+        return (None, None, None);
+    }
+    let p = if predicted == 0 { 0.0 } else { correct as f64 / predicted as f64 };
+    let r = if truth == 0 { 1.0 } else { found as f64 / truth as f64 };
+    let f1 = if p + r > 0.0 { 2.0 * p * r / (p + r) } else { 0.0 };
+    (Some(p), Some(r), Some(f1))
 }
 
 #[cfg(test)]
@@ -169,6 +188,9 @@ mod tests {
         assert_eq!(m.line_precision, Some(0.5));
         assert_eq!(m.line_recall, Some(1.0));
         assert!((m.line_f1.unwrap() - 2.0 / 3.0).abs() < 1e-12);
+        // The whole 4x4 silhouette as the sketch: 6 of its 16 pixels are within 1 px of (0,1).
+        let p = 6.0 / 16.0;
+        assert!((m.line_f1_silhouette.unwrap() - 2.0 * p / (p + 1.0)).abs() < 1e-12);
         assert_eq!(m.iou, 1.0);
         assert_eq!((m.loss, m.sketch_l1, m.samples), (1.0, Some(0.2), 1));
     }

@@ -90,7 +90,7 @@ pub struct History {
 /// Header of `metrics.csv`.
 pub const CSV_HEADER: &str = "epoch,step,train_loss,train_sketch_l1,train_silhouette_l1,train_perceptual,\
 val_loss,val_sketch_l1,val_silhouette_l1,val_perceptual,val_silhouette_iou,val_line_precision,val_line_recall,\
-val_line_f1,samples_per_s,seconds,skipped";
+val_line_f1,val_line_f1_silhouette_baseline,samples_per_s,seconds,skipped";
 
 fn opt(v: Option<f64>) -> String {
     v.map(|x| format!("{x:.6}")).unwrap_or_default()
@@ -103,7 +103,7 @@ impl History {
             let v = r.val.as_ref();
             let _ = writeln!(
                 s,
-                "{},{},{:.6},{},{:.6},{},{},{},{},{},{},{},{},{},{:.2},{:.1},{}",
+                "{},{},{:.6},{},{:.6},{},{},{},{},{},{},{},{},{},{},{:.2},{:.1},{}",
                 r.epoch,
                 r.step,
                 r.train.loss,
@@ -118,6 +118,7 @@ impl History {
                 opt(v.and_then(|m| m.line_precision)),
                 opt(v.and_then(|m| m.line_recall)),
                 opt(v.and_then(|m| m.line_f1)),
+                opt(v.and_then(|m| m.line_f1_silhouette)),
                 r.samples_per_s,
                 r.seconds,
                 r.skipped

@@ -93,8 +93,8 @@ impl RunSummary {
         );
         if let Some(v) = &self.last_val {
             s += &format!(", val loss {} -> {:.4}, IoU {:.3}", f(self.first_val_loss), v.loss, v.iou);
-            if let Some(f1) = v.line_f1 {
-                s += &format!(", line F1 {f1:.3}");
+            if let (Some(f1), Some(b)) = (v.line_f1, v.line_f1_silhouette) {
+                s += &format!(", line F1 {f1:.3} (silhouette as sketch {b:.3})");
             }
         }
         s += &format!("; {}", self.run);
@@ -393,8 +393,8 @@ pub fn train(o: &TrainOptions) -> Result<RunSummary> {
             let mut line = format!("epoch {}: step {} train loss {:.4}", row.epoch, row.step, row.train.loss);
             if let Some(v) = &row.val {
                 line += &format!(", val loss {:.4}, IoU {:.3}", v.loss, v.iou);
-                if let Some(f1) = v.line_f1 {
-                    line += &format!(", line F1 {f1:.3}");
+                if let (Some(f1), Some(b)) = (v.line_f1, v.line_f1_silhouette) {
+                    line += &format!(", line F1 {f1:.3} (silhouette as sketch {b:.3})");
                 }
             }
             line += &format!(", {:.1} samples/s", row.samples_per_s);

@@ -42,12 +42,16 @@ fn small_preset_overfits_eight_example_samples() {
     let m: serde_json::Value = serde_json::from_slice(&std::fs::read(run.join("metrics.json")).unwrap()).unwrap();
     eprintln!("{}", m["epochs"][m["epochs"].as_array().unwrap().len() - 1]);
     eprintln!(
-        "overfit: loss {first:.4} -> {last:.4} ({:.1}%), IoU {:.4}, F1 {:?}, {:.0} s",
+        "overfit: loss {first:.4} -> {last:.4} ({:.1}%), IoU {:.4}, line F1 {:?} (silhouette as sketch {:?}), {:.0} s",
         100.0 * (1.0 - last / first),
         v.iou,
         v.line_f1,
+        v.line_f1_silhouette,
         s.seconds
     );
     assert!(last <= 0.2 * first, "loss {first} -> {last}");
     assert!(v.iou > 0.9, "IoU {}", v.iou);
+    // The sketch head draws lines, not the silhouette again.
+    let (f1, floor) = (v.line_f1.unwrap(), v.line_f1_silhouette.unwrap());
+    assert!(f1 > floor, "line F1 {f1} does not beat the silhouette as a sketch ({floor})");
 }
