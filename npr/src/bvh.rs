@@ -54,8 +54,7 @@ impl MeshBvh {
                 Triangle { v0: v3(a), v1: v3(b), v2: v3(c) }
             })
             .collect();
-        let bvh =
-            obvhs::bvh2::builder::build_bvh2_from_tris(&tris, params, &mut Default::default());
+        let bvh = obvhs::bvh2::builder::build_bvh2_from_tris(&tris, params, &mut Default::default());
         let faces: Vec<u32> = bvh.primitive_indices.clone();
         let tris = faces.iter().map(|&i| RtTriangle::from(&tris[i as usize])).collect();
         Self { bvh, tris, faces }

@@ -23,10 +23,8 @@ fn sample_meshes() -> Option<Vec<PathBuf>> {
         eprintln!("skipped: {} not found (set RDSR_SHARED)", dir.display());
         return None;
     };
-    let mut v: Vec<PathBuf> = entries
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "off"))
-        .collect();
+    let mut v: Vec<PathBuf> =
+        entries.map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "off")).collect();
     v.sort();
     assert_eq!(v.len(), 19);
     Some(v)
