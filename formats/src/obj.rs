@@ -20,15 +20,6 @@ pub fn parse_obj(bytes: &[u8], name: &str) -> Result<Mesh, MeshError> {
     let err = |line: Option<usize>, kind| MeshError::new(name, line, kind);
     let text = String::from_utf8_lossy(bytes);
     let total_v = text.lines().filter(|l| l.split_whitespace().next() == Some("v")).count();
-    if total_v == 0 {
-        // tobj accepts any text; say what is missing rather than a bare "no vertices".
-        let what = if bytes.iter().take(4096).any(|&b| b == 0 || (b < 0x20 && !b"\t\n\r\x0c".contains(&b))) {
-            "no `v x y z` lines, and the file looks binary: is it an OBJ file?"
-        } else {
-            "no `v x y z` lines"
-        };
-        return Err(err(None, K::Empty(what.into())));
-    }
     let mut positions = Vec::with_capacity(total_v);
     let mut first_index: HashMap<[u32; 3], u32> = HashMap::with_capacity(total_v);
     let mut kept = String::with_capacity(text.len());
@@ -136,14 +127,6 @@ pub fn write_obj<W: Write>(mesh: &Mesh, out: &mut W) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn no_vertex_lines_is_an_empty_mesh_and_binary_is_named() {
-        let e = parse_obj(b"# nothing here\n", "e.obj").unwrap_err().to_string();
-        assert!(e.contains("e.obj") && e.contains("empty mesh") && e.contains("no `v x y z` lines"), "{e}");
-        let e = parse_obj(&[0x89, b'P', b'N', b'G', 0, 1, 2, 3], "x.obj").unwrap_err().to_string();
-        assert!(e.contains("looks binary"), "{e}");
-    }
 
     #[test]
     fn reads_with_vt_vn_without_duplication() {
