@@ -4,6 +4,7 @@ the machine's load."""
 import os
 import subprocess
 import time
+import traceback
 from pathlib import Path
 
 TIME = Path("/usr/bin/time")
@@ -82,3 +83,21 @@ def prepare(bins, collection, out, logdir, name, cwd):
             raise RuntimeError(f"rdsr-{stage} exited {r['rc']}:\n{tail(logdir / f'{name}-{stage}.log')}")
         t[stage] = r
     return t
+
+
+def failed_section():
+    """The body of a report section whose benchmark raised: the traceback, in a code block."""
+    return ["**FAILED:**", "", "```", traceback.format_exc().strip(), "```"]
+
+
+def write_report(path, title, script, info, sections):
+    """Writes a benchmark report: the title, where it comes from, the `info` list and the sections
+    `(heading, lines)`; load averages are the caller's to put into `info`."""
+    L = [f"# {title}", "",
+         f"Written by `{script}` (`make bench`); timings are wall-clock on a shared "
+         "machine: compare reports from the same machine only, and mind the load averages.", ""]
+    L += [f"* {k}: {v}" for k, v in info.items()]
+    for heading, body in sections:
+        L += ["", f"## {heading}", "", *body]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(L) + "\n")

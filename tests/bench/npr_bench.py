@@ -48,7 +48,8 @@ from PIL import Image, ImageDraw, ImageFont
 from scipy.ndimage import binary_erosion, distance_transform_edt
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import TIME, cpu_and_memory, git_revision, load, prepare, tail, timed  # noqa: E402
+from benchlib import (TIME, cpu_and_memory, failed_section, git_revision, load, prepare,  # noqa: E402
+                      tail, timed, write_report)
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 from conftest import BIN, PSB_SAMPLE, PSB_ZIP, ROOT, read_ply  # noqa: E402
@@ -620,13 +621,13 @@ def main():
         except Exception:
             log("b FAILED")
             traceback.print_exc()
-            body_b = ["**FAILED:**", "", "```", traceback.format_exc().strip(), "```"]
+            body_b = failed_section()
         if per_image:
             try:
                 body_c = report_sheet(contact_sheet(per_image, SHEET))
             except Exception:
                 traceback.print_exc()
-                body_c = ["**FAILED:**", "", "```", traceback.format_exc().strip(), "```"]
+                body_c = failed_section()
         else:
             body_c = ["Not made: section b failed."]
         if args.skip_full:
@@ -637,19 +638,12 @@ def main():
             except Exception:
                 log("a FAILED")
                 traceback.print_exc()
-                body_a = ["**FAILED:**", "", "```", traceback.format_exc().strip(), "```"]
+                body_a = failed_section()
         sections = [("a. Full Princeton collection: the sketch stage", body_a),
                     ("b. Per-image time: ours against Blender Freestyle", body_b),
                     ("c. Contact sheet", body_c)]
         info["load average at end (1, 5, 15 min)"] = load()
-        L = ["# NPR benchmark", "",
-             "Written by `tests/bench/npr_bench.py` (`make bench`); timings are wall-clock on a shared "
-             "machine: compare reports from the same machine only, and mind the load averages.", ""]
-        L += [f"* {k}: {v}" for k, v in info.items()]
-        for title, body in sections:
-            L += ["", f"## {title}", "", *body]
-        RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        RESULTS.write_text("\n".join(L) + "\n")
+        write_report(RESULTS, "NPR benchmark", "tests/bench/npr_bench.py", info, sections)
         log(f"wrote {RESULTS}")
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -31,7 +31,8 @@ import traceback
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import TIME, cpu_and_memory, git_revision, load, prepare, tail, timed  # noqa: E402
+from benchlib import (TIME, cpu_and_memory, failed_section, git_revision, load, prepare,  # noqa: E402
+                      tail, timed, write_report)
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
 
@@ -319,16 +320,9 @@ def main():
             except Exception:
                 log(f"{title} FAILED")
                 traceback.print_exc()
-                sections.append((title, ["**FAILED:**", "", "```", traceback.format_exc().strip(), "```"]))
+                sections.append((title, failed_section()))
         info["load average at end (1, 5, 15 min)"] = load()
-        L = ["# Render benchmark", "",
-             "Written by `tests/bench/render_bench.py` (`make bench`); timings are wall-clock on a shared "
-             "machine: compare reports from the same machine only, and mind the load averages.", ""]
-        L += [f"* {k}: {v}" for k, v in info.items()]
-        for title, body in sections:
-            L += ["", f"## {title}", "", *body]
-        RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        RESULTS.write_text("\n".join(L) + "\n")
+        write_report(RESULTS, "Render benchmark", "tests/bench/render_bench.py", info, sections)
         log(f"wrote {RESULTS}")
     finally:
         shutil.rmtree(work, ignore_errors=True)
