@@ -2,7 +2,9 @@
 the machine's load."""
 
 import os
+import shutil
 import subprocess
+import sys
 import time
 import traceback
 from pathlib import Path
@@ -101,3 +103,16 @@ def write_report(path, title, script, info, sections):
         L += ["", f"## {heading}", "", *body]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(L) + "\n")
+
+
+def copy_bins(bin_dir, names, work, who):
+    """Copies the release binaries `names` from bin_dir into work/bin, so that a rebuild during
+    the run cannot change them; exits with a message naming the missing ones."""
+    missing = [b for b in names if not (bin_dir / b).is_file()]
+    if missing:
+        sys.exit(f"{who}: {', '.join(str(bin_dir / b) for b in missing)} not found; build them with `make bins`")
+    d = work / "bin"
+    d.mkdir()
+    for b in names:
+        shutil.copy2(bin_dir / b, d / b)
+    return d

@@ -48,7 +48,7 @@ from PIL import Image, ImageDraw, ImageFont
 from scipy.ndimage import binary_erosion, distance_transform_edt
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import (TIME, cpu_and_memory, failed_section, git_revision, load, prepare,  # noqa: E402
+from benchlib import (TIME, copy_bins, cpu_and_memory, failed_section, git_revision, load, prepare,  # noqa: E402
                       tail, timed, write_report)
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
@@ -137,13 +137,7 @@ def machine(bins, cfg, blender):
 
 
 def copy_inputs(work):
-    missing = [b for b in BINS if not (BIN / b).is_file()]
-    if missing:
-        sys.exit(f"npr_bench: {', '.join(str(BIN / b) for b in missing)} not found; build them with `make bins`")
-    d = work / "bin"
-    d.mkdir()
-    for b in BINS:
-        shutil.copy2(BIN / b, d / b)
+    d = copy_bins(BIN, BINS, work, "npr_bench")
     cfg = work / "npr.toml"
     shutil.copy2(CONFIG, cfg)
     return d, cfg

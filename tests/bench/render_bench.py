@@ -31,7 +31,7 @@ import traceback
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchlib import (TIME, cpu_and_memory, failed_section, git_revision, load, prepare,  # noqa: E402
+from benchlib import (TIME, copy_bins, cpu_and_memory, failed_section, git_revision, load, prepare,  # noqa: E402
                       tail, timed, write_report)
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "oracle"))
@@ -85,17 +85,6 @@ def machine(bins):
         "Mitsuba": mver,
         "load average at start (1, 5, 15 min)": load(),
     }
-
-
-def copy_bins(work):
-    missing = [b for b in BINS if not (BIN / b).is_file()]
-    if missing:
-        sys.exit(f"render_bench: {', '.join(str(BIN / b) for b in missing)} not found; build them with `make bins`")
-    d = work / "bin"
-    d.mkdir()
-    for b in BINS:
-        shutil.copy2(BIN / b, d / b)
-    return d
 
 
 def ms(x):
@@ -303,7 +292,7 @@ def main():
     logdir = work / "logs"
     logdir.mkdir()
     try:
-        bins = copy_bins(work)
+        bins = copy_bins(BIN, BINS, work, "render_bench")
         info = machine(bins)
         sections = []
         for title, fn, rep in [
