@@ -103,6 +103,31 @@ fn rotate_frame(u: DVec3, v: DVec3, n_old: DVec3, n_new: DVec3) -> (DVec3, DVec3
     (u - d * u.dot(perp), v - d * v.dot(perp))
 }
 
+/// Per-vertex sums of per-corner values weighted by the corner areas, and
+/// the weight sums: the averaging step of Rusinkiewicz 2004 (Sec. 3), for
+/// the second fundamental form and the derivative tensor alike. Faces
+/// without a fit (`None`) are left out.
+fn corner_sums<const N: usize>(
+    mesh: &Mesh,
+    areas: &[[f64; 3]],
+    per_face: &[Option<[[f64; N]; 3]>],
+    nv: usize,
+) -> Vec<([f64; N], f64)> {
+    let mut acc = vec![([0.0f64; N], 0.0f64); nv];
+    for (f, r) in per_face.iter().enumerate() {
+        let Some(r) = r else { continue };
+        for k in 0..3 {
+            let v = mesh.faces[f][k] as usize;
+            let w = areas[f][k];
+            for j in 0..N {
+                acc[v].0[j] += w * r[k][j];
+            }
+            acc[v].1 += w;
+        }
+    }
+    acc
+}
+
 /// Mixed-Voronoi area of each corner of a triangle (Meyer et al. 2003,
 /// Fig. 4): Voronoi regions for non-obtuse triangles, else half the area at
 /// the obtuse corner and a quarter at the others.
@@ -307,23 +332,12 @@ impl Curvature {
             })
             .collect();
         report.unfit_faces = (0..mesh.faces.len()).filter(|&f| usable(f) && per_face[f].is_none()).count();
-        let mut acc = vec![[0.0f64; 4]; nv]; // e, f, g, weight
-        for (f, r) in per_face.iter().enumerate() {
-            let Some(r) = r else { continue };
-            for k in 0..3 {
-                let v = mesh.faces[f][k] as usize;
-                let w = areas[f][k];
-                for j in 0..3 {
-                    acc[v][j] += w * r[k][j];
-                }
-                acc[v][3] += w;
-            }
-        }
+        let acc = corner_sums(mesh, &areas, &per_face, nv); // (e, f, g), weight
         let (mut k1, mut k2) = (vec![0.0; nv], vec![0.0; nv]);
         let (mut pdir1, mut pdir2) = (vec![DVec3::ZERO; nv], vec![DVec3::ZERO; nv]);
         let mut good = vec![false; nv];
         for v in 0..nv {
-            let [e, f, g, w] = acc[v];
+            let ([e, f, g], w) = acc[v];
             let (u, t) = vframes[v];
             if !(w > 0.0) || u == DVec3::ZERO {
                 report.bad_vertices += 1;
@@ -366,23 +380,11 @@ impl Curvature {
                 Some(pd.map(|(e1, e2)| transform_cubic(&t, e1, e2)))
             })
             .collect();
-        let mut dacc = vec![[0.0f64; 5]; nv];
-        for (f, r) in per_face.iter().enumerate() {
-            let Some(r) = r else { continue };
-            for k in 0..3 {
-                let v = mesh.faces[f][k] as usize;
-                let w = areas[f][k];
-                for j in 0..4 {
-                    dacc[v][j] += w * r[k][j];
-                }
-                dacc[v][4] += w;
-            }
-        }
-        let dcurv = dacc
+        let dcurv = corner_sums(mesh, &areas, &per_face, nv)
             .iter()
-            .map(|d| {
-                let out = [d[0] / d[4], d[1] / d[4], d[2] / d[4], d[3] / d[4]];
-                if d[4] > 0.0 && out.iter().all(|x| x.is_finite()) {
+            .map(|&(d, w)| {
+                let out = d.map(|x| x / w);
+                if w > 0.0 && out.iter().all(|x| x.is_finite()) {
                     out
                 } else {
                     [0.0; 4]
