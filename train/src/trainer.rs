@@ -93,9 +93,7 @@ impl RunSummary {
         );
         if let Some(v) = &self.last_val {
             s += &format!(", val loss {} -> {:.4}, IoU {:.3}", f(self.first_val_loss), v.loss, v.iou);
-            if let (Some(f1), Some(b)) = (v.line_f1, v.line_f1_silhouette) {
-                s += &format!(", line F1 {f1:.3} (silhouette as sketch {b:.3})");
-            }
+            s += &v.line_f1_text();
         }
         s += &format!("; {}", self.run);
         if !self.warnings.is_empty() {
@@ -393,9 +391,7 @@ pub fn train(o: &TrainOptions) -> Result<RunSummary> {
             let mut line = format!("epoch {}: step {} train loss {:.4}", row.epoch, row.step, row.train.loss);
             if let Some(v) = &row.val {
                 line += &format!(", val loss {:.4}, IoU {:.3}", v.loss, v.iou);
-                if let (Some(f1), Some(b)) = (v.line_f1, v.line_f1_silhouette) {
-                    line += &format!(", line F1 {f1:.3} (silhouette as sketch {b:.3})");
-                }
+                line += &v.line_f1_text();
             }
             line += &format!(", {:.1} samples/s", row.samples_per_s);
             if skipped > 0 {
