@@ -67,7 +67,7 @@ views-objects: prep-objects
 	+@$(MAKE) --no-print-directory -f mk/objects.mk views-objects
 	@$(BIN)/rdsr-views summary --out "$(OUT)" --keep-going > /dev/null
 
-sketches: views-objects sketches-objects
+sketches: sketches-objects
 	$(BIN)/rdsr-npr summary --out "$(OUT)" $(KEEP)
 
 sketches-objects: views-objects

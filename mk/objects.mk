@@ -10,7 +10,8 @@ VIEWS_TARGETS := $(OBJECTS:%=$(OUT)/views/%.json)
 SKETCH_TARGETS := $(OBJECTS:%=$(OUT)/sketches/%.tar)
 # SHARDS (written by `rdsr-prep list`) are $(OUT)/shards/<split>/<object>.tar.
 RENDER_TARGETS := $(SHARDS)
-RUN_FLAGS := --out "$(OUT)" --config "$(CONFIG)" --keep-going --no-summary --quiet --threads 1
+# Each stage adds its own --config (render has none).
+RUN_FLAGS := --out "$(OUT)" --keep-going --no-summary --quiet --threads 1
 
 .PHONY: prep-objects views-objects sketches-objects render-objects
 prep-objects: $(PREP_TARGETS)
@@ -19,13 +20,13 @@ sketches-objects: $(SKETCH_TARGETS)
 render-objects: $(RENDER_TARGETS)
 
 $(OUT)/prep/%/meta.json: $(CONFIG)
-	@$(BIN)/rdsr-prep run --collection "$(COLLECTION)" $(RUN_FLAGS) --object $*
+	@$(BIN)/rdsr-prep run --collection "$(COLLECTION)" $(RUN_FLAGS) --config "$(CONFIG)" --object $*
 
 $(OUT)/views/%.json: $(OUT)/prep/%/meta.json $(CONFIG)
-	@$(BIN)/rdsr-views run $(RUN_FLAGS) --object $*
+	@$(BIN)/rdsr-views run $(RUN_FLAGS) --config "$(CONFIG)" --object $*
 
 $(OUT)/sketches/%.tar: $(OUT)/views/%.json $(NPR_CONFIG)
-	@$(BIN)/rdsr-npr run $(subst --config "$(CONFIG)",--config "$(NPR_CONFIG)",$(RUN_FLAGS)) --object $*
+	@$(BIN)/rdsr-npr run $(RUN_FLAGS) --config "$(NPR_CONFIG)" --object $*
 
 # A shard depends on its object's views and on its sketches once the NPR
 # stage has written them (`make render` runs it first), so shards gain
@@ -33,4 +34,4 @@ $(OUT)/sketches/%.tar: $(OUT)/views/%.json $(NPR_CONFIG)
 # shard, without sketches, and the sketch summary reports it.
 .SECONDEXPANSION:
 $(OUT)/shards/%.tar: $(OUT)/views/$$(notdir $$*).json $$(wildcard $(OUT)/sketches/$$(notdir $$*).tar)
-	@$(BIN)/rdsr-render run $(subst --config "$(CONFIG)",,$(RUN_FLAGS)) --object $(notdir $*)
+	@$(BIN)/rdsr-render run $(RUN_FLAGS) --object $(notdir $*)
