@@ -1,0 +1,251 @@
+//! Front ends of `rdsr-infer` and `rdsr-eval` (the binaries are thin
+//! `main`s over these functions, which tests call directly).
+
+use crate::inflate::{inflate, InflateConfig, Regions};
+use crate::mesh_out::{write_mesh, MeshFormat};
+use crate::metrics::{compare_meshes_detailed, depth_error, CompareConfig};
+use crate::sketch_input::{prepare_file, SketchConfig, DEFAULT_TARGET_EXTENT_PX};
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use rdsr_formats::atomic::write_json_atomic;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How a sketch becomes a mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// SD-Net + DM-Net from an `rdsr-train sd` run folder (not built yet).
+    Sdnet,
+    /// Poisson inflation of the silhouette; needs no model.
+    Inflate,
+}
+
+/// Arguments of `rdsr-infer`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct InferArgs {
+    /// Drawings (PNG or JPEG, any size, dark on light or light on dark).
+    #[arg(required = true)]
+    pub sketches: Vec<PathBuf>,
+    /// Output folder: one `<sketch stem>.<format>` per sketch.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, value_enum, default_value_t = Method::Inflate)]
+    pub method: Method,
+    /// `rdsr-train sd` run folder (with --method sdnet).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Silhouette to use instead of flooding the strokes (same size as the sketch; one sketch only).
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = MeshFormat::Obj)]
+    pub format: MeshFormat,
+    /// Preview PNG (not built yet: refused).
+    #[arg(long)]
+    pub preview: bool,
+    /// Object extent in pixels at 128x128 (default: the example data's median mask extent).
+    #[arg(long)]
+    pub target_extent: Option<f64>,
+    /// Gaps in the strokes up to this many pixels (at 128x128) are closed before flooding.
+    #[arg(long, default_value_t = 3.0)]
+    pub close_gap: f64,
+    /// Inflate every region of the silhouette, or only the largest.
+    #[arg(long, value_enum, default_value_t = RegionsArg::All)]
+    pub regions: RegionsArg,
+    /// Also write the cleaned 128x128 sketch and silhouette as `<stem>.sketch.png` and `<stem>.mask.png`.
+    #[arg(long)]
+    pub save_input: bool,
+    /// No per-sketch lines or progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// [`Regions`] on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RegionsArg {
+    All,
+    Largest,
+}
+
+/// One sketch's result.
+struct Done {
+    out: PathBuf,
+    vertices: usize,
+    faces: usize,
+    regions: usize,
+}
+
+fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, icfg: &InflateConfig) -> Result<Done> {
+    let prepared = prepare_file(sketch, args.mask.as_deref(), scfg)?;
+    let inflated = inflate(&prepared.mask, icfg).with_context(|| format!("{}: inflation", sketch.display()))?;
+    let stem = sketch.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sketch".into());
+    let out = args.out.join(format!("{stem}.{}", args.format.extension()));
+    write_mesh(&out, &inflated.mesh, &inflated.normals, args.format)?;
+    if args.save_input {
+        let png = |img: &image::GrayImage| rdsr_formats::png::encode_l8(img.as_raw(), img.width(), img.height());
+        rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.sketch.png")), &png(&prepared.sketch))?;
+        rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.mask.png")), &png(&prepared.mask))?;
+    }
+    Ok(Done {
+        out,
+        vertices: inflated.mesh.positions.len(),
+        faces: inflated.mesh.faces.len(),
+        regions: inflated.regions,
+    })
+}
+
+/// `rdsr-infer`: every sketch to a mesh; a bad sketch is reported with its
+/// file and the others are still done. Returns the exit code (1 when any failed).
+pub fn infer_run(args: &InferArgs) -> Result<i32> {
+    match args.method {
+        Method::Sdnet => bail!(
+            "--method sdnet: the SD-Net model is not built yet (it comes with the SD-Net trainer, `rdsr-train sd`){}; \
+             use --method inflate",
+            args.model.as_ref().map(|m| format!(", so {} cannot be used", m.display())).unwrap_or_default()
+        ),
+        Method::Inflate => {}
+    }
+    if args.preview {
+        bail!("--preview is not built yet (it needs the mesh renderer and SR-Net); run without it");
+    }
+    if args.model.is_some() {
+        bail!("--model is only used with --method sdnet");
+    }
+    if args.mask.is_some() && args.sketches.len() != 1 {
+        bail!("--mask goes with exactly one sketch ({} given)", args.sketches.len());
+    }
+    let scfg = SketchConfig {
+        target_extent_px: args.target_extent.unwrap_or(DEFAULT_TARGET_EXTENT_PX),
+        close_gap_px: args.close_gap,
+        ..SketchConfig::default()
+    };
+    let icfg = InflateConfig {
+        regions: match args.regions {
+            RegionsArg::All => Regions::All,
+            RegionsArg::Largest => Regions::Largest,
+        },
+        ..InflateConfig::default()
+    };
+    let bar = if args.sketches.len() > 1 && !args.quiet {
+        let b = ProgressBar::new(args.sketches.len() as u64);
+        b.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} sketches, {elapsed} ({eta} left)").unwrap());
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut failed = 0;
+    let total = Instant::now();
+    for sketch in &args.sketches {
+        let t = Instant::now();
+        match infer_one(sketch, args, &scfg, &icfg) {
+            Ok(d) => {
+                if !args.quiet {
+                    bar.println(format!(
+                        "{} -> {} ({} vertices, {} faces, {} region{}) in {:.1} ms",
+                        sketch.display(),
+                        d.out.display(),
+                        d.vertices,
+                        d.faces,
+                        d.regions,
+                        if d.regions == 1 { "" } else { "s" },
+                        t.elapsed().as_secs_f64() * 1e3
+                    ));
+                }
+            }
+            Err(e) => {
+                failed += 1;
+                bar.suspend(|| eprintln!("rdsr-infer: {e:#}"));
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let n = args.sketches.len();
+    if !args.quiet || failed > 0 {
+        eprintln!(
+            "{} of {n} sketches done, {failed} failed, in {:.2} s ({:.1} ms per sketch)",
+            n - failed,
+            total.elapsed().as_secs_f64(),
+            total.elapsed().as_secs_f64() * 1e3 / n.max(1) as f64
+        );
+    }
+    Ok(if failed > 0 { 1 } else { 0 })
+}
+
+/// Arguments of `rdsr-eval compare`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CompareArgs {
+    /// Predicted mesh (OFF, OBJ or PLY).
+    pub pred: PathBuf,
+    /// Ground-truth mesh in the same frame.
+    pub gt: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Points sampled on each surface.
+    #[arg(long, default_value_t = 10_000)]
+    pub samples: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Write every sample with its closest point, normals, distance and angle (JSON).
+    #[arg(long)]
+    pub dump_samples: Option<PathBuf>,
+    /// Write both front depth maps and masks of the front-view comparison (JSON).
+    #[arg(long)]
+    pub dump_depth: Option<PathBuf>,
+}
+
+/// `rdsr-eval compare`: the metrics of one predicted mesh against its
+/// ground truth, and the front-view depth error and mask IoU (both meshes
+/// rasterised at the front camera by [`crate::raster`]).
+pub fn compare_run(a: &CompareArgs) -> Result<i32> {
+    let pred = rdsr_formats::io::read_mesh(&a.pred)?;
+    let gt = rdsr_formats::io::read_mesh(&a.gt)?;
+    for (m, p) in [(&pred, &a.pred), (&gt, &a.gt)] {
+        if m.faces.is_empty() || m.area() <= 0.0 {
+            bail!("{}: the mesh has no surface to sample", p.display());
+        }
+    }
+    let cfg = CompareConfig { samples: a.samples, seed: a.seed, ..CompareConfig::default() };
+    let (metrics, matches) = compare_meshes_detailed(&pred, &gt, &cfg);
+    let dp = crate::raster::front_depth(&pred);
+    let dg = crate::raster::front_depth(&gt);
+    let depth = depth_error(&dp, &dg);
+    if let Some(path) = &a.dump_samples {
+        write_json_atomic(path, &matches)?;
+    }
+    if let Some(path) = &a.dump_depth {
+        let map = |d: &crate::metrics::DepthMap| serde_json::json!({"width": d.width, "height": d.height, "depth": d.depth, "mask": d.mask});
+        write_json_atomic(path, &serde_json::json!({"pred": map(&dp), "gt": map(&dg)}))?;
+    }
+    if a.json {
+        let v = serde_json::json!({"pred": a.pred, "gt": a.gt, "metrics": metrics, "front": depth});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("prediction   {}", a.pred.display());
+        println!("ground truth {}", a.gt.display());
+        println!("samples      {} per surface (seed {})", metrics.samples, metrics.seed);
+        println!(
+            "normal distance  {:.3} deg (pred->gt {:.3}, gt->pred {:.3})",
+            metrics.normal_distance_deg, metrics.pred_to_gt.mean_angle_deg, metrics.gt_to_pred.mean_angle_deg
+        );
+        println!(
+            "Chamfer-L2       {:.6e} (pred->gt {:.6e} + gt->pred {:.6e})",
+            metrics.chamfer_l2, metrics.pred_to_gt.mean_squared_distance, metrics.gt_to_pred.mean_squared_distance
+        );
+        for f in &metrics.fscore {
+            println!("F-score @{:<6}  {:.4} (precision {:.4}, recall {:.4})", f.tau, f.f, f.precision, f.recall);
+        }
+        println!(
+            "front depth error {:.6} over {} pixels, mask IoU {:.4}",
+            depth.mean_abs, depth.pixels, depth.mask_iou
+        );
+    }
+    Ok(0)
+}
+
+/// `rdsr-eval mask-extent`: median front-mask extent of a set of shards.
+pub fn mask_extent_run(shards: &Path, split: Option<&str>) -> Result<i32> {
+    let (m, n) = crate::mask_extent::shards_median_extent(shards, split)?;
+    println!("median mask extent {m} px over {n} samples");
+    Ok(0)
+}
