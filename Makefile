@@ -31,7 +31,7 @@ export COLLECTION OUT CONFIG NPR_CONFIG BIN
 KEEP := $(if $(KEEP_GOING),--keep-going,)
 BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview
 
-.PHONY: all preview prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr test test-rust test-python bench bench-train fuzz fetch-psb zoo clean venv
+.PHONY: all preview prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr test test-rust test-python bench bench-train bench-soft fuzz fetch-psb zoo clean venv
 
 all: preview
 
@@ -108,7 +108,7 @@ test-rust:
 test-python: bins $(VENV)/.done
 	$(VENV)/bin/python -m pytest -q tests/oracle
 
-# Writes tests/bench/results/{prep,render,npr,train}.md (about 50 minutes on
+# Writes tests/bench/results/{prep,render,npr,train,softras}.md (about 50 minutes on
 # 2 cores; run it on an otherwise idle machine: the figures are wall-clock).
 # The NPR benchmark installs Debian's blender (Freestyle) when it is missing.
 bench: bins $(VENV)/.done
@@ -116,6 +116,7 @@ bench: bins $(VENV)/.done
 	$(VENV)/bin/python tests/bench/render_bench.py
 	$(VENV)/bin/python tests/bench/npr_bench.py
 	+$(MAKE) --no-print-directory bench-train
+	+$(MAKE) --no-print-directory bench-soft
 
 # The PyTorch side of the training benchmark lives in its own venv (torch
 # with its libraries is several GB; the tests do not need it).
@@ -128,6 +129,11 @@ $(VENV_BENCH)/.done: tests/bench/requirements-train.txt
 # SR-Net step and inference times in Burn and PyTorch, data pipeline samples/s.
 bench-train: render train-bin $(VENV_BENCH)/.done
 	$(VENV_BENCH)/bin/python tests/bench/train_bench.py --shards "$(OUT)/shards"
+
+# Soft silhouettes (npr/) against the dense PyTorch reference and PyTorch3D's
+# published CPU figures -> tests/bench/results/softras.md.
+bench-soft: bins $(VENV_BENCH)/.done
+	$(VENV_BENCH)/bin/python tests/bench/soft_bench.py
 
 # Random and mutated OFF/PLY/OBJ input for FUZZ_SECONDS (cargo-fuzz needs a
 # nightly toolchain; this runs on stable). A panic prints the seed to replay.
