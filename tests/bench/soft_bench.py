@@ -175,7 +175,8 @@ def section_reference(ref, main, args):
           f"{t['threads']} thread(s) of {os.cpu_count()} cores) on the first {t['images_timed']} of the {t['images_in_case']} images, "
           f"{t['reps']} repetition(s): median **{fmt_s(t['median_s_per_image'])} s per image** (forward "
           f"{fmt_s(t['median_forward_s_per_image'])} s, backward {fmt_s(t['median_backward_s_per_image'])} s; all: "
-          f"{', '.join(fmt_s(x) for x in t['all_s'])} s), {t['ns_per_pair']:.0f} ns per pair.",
+          f"{', '.join(fmt_s(x) for x in t['all_s'])} s; CPU time {fmt_s(t.get('median_cpu_s_per_image', float('nan')))} s), "
+          f"{t['ns_per_pair']:.0f} ns per pair.",
           "",
           f"**Extrapolated** to the batch of {n_img} images (the dense cost is linear in the images: each "
           f"evaluates all its pairs whatever the mesh): **{fmt_s(t['median_s_per_image'] * n_img)} s per batch**."]

@@ -427,16 +427,17 @@ def cmd_time(args):
     n = total if args.images is None else max(1, min(args.images, total))
     H, W = case["cameras"][0].height, case["cameras"][0].width
     F = int(case["faces"].shape[0])
-    fwd, bwd, tot = [], [], []
+    fwd, bwd, tot, cpu = [], [], [], []
     for _ in range(args.reps):
         for m in range(n):
             b, k = divmod(m, K)
             g = case["grad_output"][b, k] if "grad_output" in case else torch.ones(H, W, dtype=DTYPE)
             tm = {}
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             render_image(case["vertices"][b], case["faces"], case["cameras"][k], case["sigma"], case["eps"],
                          g, args.chunk_pairs, timings=tm)
             tot.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
             fwd.append(tm["forward"])
             bwd.append(tm["backward"])
     med = statistics.median(tot)
@@ -445,6 +446,7 @@ def cmd_time(args):
         "median_forward_s_per_image": statistics.median(fwd),
         "median_backward_s_per_image": statistics.median(bwd),
         "all_s": tot,
+        "median_cpu_s_per_image": statistics.median(cpu),  # this process's CPU time, all threads
         "images_timed": n, "reps": args.reps,
         "images_in_case": total,
         "extrapolated_case_s": med * total,
