@@ -7,7 +7,7 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use rdsr_npr::curvature::{max_weighted_normals, Curvature};
+use rdsr_npr::lines::curvature::{max_weighted_normals, Curvature};
 
 fn curv(m: &rdsr_formats::Mesh) -> Curvature {
     Curvature::compute(m, &max_weighted_normals(m))

@@ -9,9 +9,9 @@ mod common;
 
 use common::*;
 use glam::DVec3;
-use rdsr_npr::config::NprConfig;
-use rdsr_npr::segment::{on_edge, LineKind, Segment};
-use rdsr_npr::sketch::{Lines, Sketcher};
+use rdsr_npr::lines::config::NprConfig;
+use rdsr_npr::lines::segment::{on_edge, LineKind, Segment};
+use rdsr_npr::lines::sketch::{Lines, Sketcher};
 
 fn sketcher(m: rdsr_formats::Mesh) -> Sketcher {
     Sketcher::new(m, &NprConfig::default())

@@ -9,7 +9,7 @@ use rdsr_formats::meta::{
 use rdsr_formats::png::{decode, encode_l16, encode_l8, encode_rgb8, Layout};
 use rdsr_formats::shard::{read_shard, DecodedSample, ShardWriter};
 use rdsr_npr::font::{draw_text, text_height};
-use rdsr_npr::preview::*;
+use rdsr_npr::stage::preview::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -5,9 +5,9 @@
 use glam::DVec3;
 use rdsr_data::icosphere::icosphere;
 use rdsr_formats::Camera;
-use rdsr_npr::bvh::MeshBvh;
-use rdsr_npr::raster::{silhouette, Culling};
-use rdsr_npr::render::{render_front, DepthMapping};
+use rdsr_npr::render::bvh::MeshBvh;
+use rdsr_npr::render::raster::{silhouette, Culling};
+use rdsr_npr::render::raycast::{render_front, DepthMapping};
 
 fn camera(position: DVec3, up: DVec3) -> Camera {
     Camera {

@@ -5,9 +5,9 @@
 
 use rdsr_formats::shard::{for_each_sample, read_shard, MEMBERS};
 use rdsr_formats::stage::ObjectList;
-use rdsr_npr::config::NprConfig;
-use rdsr_npr::samples::{render_object, sketches_path};
-use rdsr_npr::sketches::sketch_object;
+use rdsr_npr::lines::config::NprConfig;
+use rdsr_npr::stage::render::{render_object, sketches_path};
+use rdsr_npr::stage::sketch::sketch_object;
 use rdsr_prep::collection::Collection;
 use rdsr_prep::config::PrepConfig;
 use std::path::{Path, PathBuf};
@@ -83,7 +83,7 @@ fn shard_layout_determinism_and_corruption() {
 
     // The manifest round trip, with hash verification.
     let list = ObjectList::read(&a).unwrap();
-    rdsr_npr::manifest::write_manifest(&a, serde_json::json!({})).unwrap();
+    rdsr_npr::stage::manifest::write_manifest(&a, serde_json::json!({})).unwrap();
     let n = for_each_sample(&a.join("shards"), None, true, |_| {}).unwrap();
     assert_eq!(n, 108);
     let rel = format!("shards/{}/blob-lumpy.tar", list.objects[0].split);

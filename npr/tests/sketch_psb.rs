@@ -5,10 +5,10 @@
 //! ray-cast silhouette (plus its inner occlusion boundaries) and covers
 //! the outer boundary.
 
-use rdsr_npr::bvh::MeshBvh;
-use rdsr_npr::config::NprConfig;
-use rdsr_npr::render::hit_buffer;
-use rdsr_npr::sketch::{Lines, Sketcher};
+use rdsr_npr::lines::config::NprConfig;
+use rdsr_npr::lines::sketch::{Lines, Sketcher};
+use rdsr_npr::render::bvh::MeshBvh;
+use rdsr_npr::render::raycast::hit_buffer;
 use rdsr_prep::config::PrepConfig;
 use std::path::{Path, PathBuf};
 

@@ -5,11 +5,11 @@
 
 use clap::{Parser, Subcommand};
 use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
-use rdsr_npr::config::NprConfig;
-use rdsr_npr::draw::DrawTimes;
-use rdsr_npr::samples::sketches_path;
-use rdsr_npr::sketch::Lines;
-use rdsr_npr::sketches::sketch_object;
+use rdsr_npr::lines::config::NprConfig;
+use rdsr_npr::lines::draw::DrawTimes;
+use rdsr_npr::lines::sketch::Lines;
+use rdsr_npr::stage::render::sketches_path;
+use rdsr_npr::stage::sketch::sketch_object;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -91,7 +91,8 @@ fn run() -> anyhow::Result<i32> {
             let mut last = None;
             for _ in 0..repeat.max(1) {
                 let t = Instant::now();
-                let (d, sk, phases) = rdsr_npr::draw::draw_files(&mesh, &camera, &out, svg.as_deref(), lines, &cfg)?;
+                let (d, sk, phases) =
+                    rdsr_npr::lines::draw::draw_files(&mesh, &camera, &out, svg.as_deref(), lines, &cfg)?;
                 times.push((t.elapsed().as_secs_f64(), phases));
                 last = Some((d, sk));
             }
@@ -121,7 +122,7 @@ fn run() -> anyhow::Result<i32> {
         }
         Cmd::Curvature { mesh, out, config } => {
             let cfg = NprConfig::load_or_default(config.as_deref())?;
-            let f = rdsr_npr::draw::curvature_file(&mesh, &out, &cfg)?;
+            let f = rdsr_npr::lines::draw::curvature_file(&mesh, &out, &cfg)?;
             println!("curvature: {} vertices -> {} (feature size {:.4})", f.k1.len(), out.display(), f.feature_size);
             Ok(0)
         }

@@ -1,11 +1,11 @@
 //! `rdsr-preview`: a contact-sheet PNG of shard samples to look at before
 //! training: per sample one row with the normal map, depth, mask, six
 //! silhouettes and sketch, labelled. The drawing is
-//! `rdsr_npr::preview::contact_sheet`; this is argument handling.
+//! `rdsr_npr::stage::preview::contact_sheet`; this is argument handling.
 
 use anyhow::{bail, Result};
 use clap::Parser;
-use rdsr_npr::preview::{
+use rdsr_npr::stage::preview::{
     contact_sheet, encode_sheet, is_shard_path, load_samples, object_shard, read_manifest, SheetLayout, SheetOptions,
 };
 use std::path::PathBuf;
@@ -59,7 +59,7 @@ fn run() -> Result<()> {
     if cli.all {
         let m = read_manifest(&cli.out_dir)?;
         if m.shards.is_empty() {
-            bail!("{}: the manifest lists no shards", rdsr_npr::preview::manifest_path(&cli.out_dir).display());
+            bail!("{}: the manifest lists no shards", rdsr_npr::stage::preview::manifest_path(&cli.out_dir).display());
         }
         shards.extend(m.shards.iter().map(|s| cli.out_dir.join("shards").join(&s.path)));
     }

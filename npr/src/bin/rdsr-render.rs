@@ -4,7 +4,7 @@
 
 use clap::{Parser, Subcommand};
 use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
-use rdsr_npr::samples::{render_object, shard_path};
+use rdsr_npr::stage::render::{render_object, shard_path};
 use rdsr_prep::config::PrepConfig;
 use std::path::PathBuf;
 
@@ -54,7 +54,7 @@ fn run() -> anyhow::Result<i32> {
         .map_err(anyhow::Error::msg),
         Cmd::Manifest { out, config } => {
             let cfg = PrepConfig::load_or_default(config.as_deref())?;
-            let m = rdsr_npr::manifest::write_manifest(&out, serde_json::to_value(&cfg)?)?;
+            let m = rdsr_npr::stage::manifest::write_manifest(&out, serde_json::to_value(&cfg)?)?;
             println!(
                 "manifest: {} shards, samples {:?} -> {}",
                 m.shards.len(),

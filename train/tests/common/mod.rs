@@ -175,8 +175,8 @@ pub fn render_example(out: &Path, category: &str, name: &str) -> PathBuf {
     let entry = &list.objects[0];
     rdsr_prep::object::prep_object(&c, entry, &cfg, out, true).unwrap();
     rdsr_prep::object::views_object(entry, &cfg, out).unwrap();
-    rdsr_npr::sketches::sketch_object(entry, out, &rdsr_npr::config::NprConfig::default()).unwrap();
-    rdsr_npr::samples::render_object(entry, out).unwrap()
+    rdsr_npr::stage::sketch::sketch_object(entry, out, &rdsr_npr::lines::config::NprConfig::default()).unwrap();
+    rdsr_npr::stage::render::render_object(entry, out).unwrap()
 }
 
 /// Re-packs `keys` of a rendered shard into a train shard (and the same into

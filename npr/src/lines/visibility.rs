@@ -6,10 +6,10 @@
 //! that surface). Lines are sampled every fraction of a pixel and cut where
 //! the visibility changes.
 
-use crate::bvh::MeshBvh;
-use crate::chain::Chain;
-use crate::raster::Projector;
-use crate::segment::LineKind;
+use crate::lines::chain::Chain;
+use crate::lines::segment::LineKind;
+use crate::render::bvh::MeshBvh;
+use crate::render::raster::Projector;
 use glam::DVec3;
 use rdsr_formats::{Camera, Mesh};
 use serde::Serialize;

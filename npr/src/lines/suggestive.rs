@@ -2,8 +2,8 @@
 //! radial curvature kr on front faces, kept where D_w kr tan(theta) exceeds
 //! the threshold, each segment clipped to the part that passes.
 
-use crate::perview::ViewFields;
-use crate::segment::{corner_values, zero_segment, Corners, LineKind, Segment};
+use crate::lines::perview::ViewFields;
+use crate::lines::segment::{corner_values, zero_segment, Corners, LineKind, Segment};
 use rayon::prelude::*;
 use rdsr_formats::Mesh;
 

@@ -3,7 +3,7 @@
 //! compute the same crossing point, or the same vertex), so a contour becomes one polyline instead of
 //! hundreds of pieces and is rasterised with clean joints.
 
-use crate::segment::{LineKind, Segment};
+use crate::lines::segment::{LineKind, Segment};
 use glam::DVec3;
 use std::collections::HashMap;
 
@@ -80,7 +80,7 @@ pub fn chain(segments: &[Segment]) -> Vec<Chain> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::segment::End;
+    use crate::lines::segment::End;
 
     fn seg(face: u32, a: (f64, Option<(u32, u32)>), b: (f64, Option<(u32, u32)>)) -> Segment {
         Segment {

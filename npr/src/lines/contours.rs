@@ -1,13 +1,13 @@
 //! Occluding contours (DeCarlo et al. 2003 Sec. 2): the zero set of n.v
 //! inside each face, trimmed to where the radial curvature is positive
 //! (where kr < 0 the contour is hidden by the surface itself), with n taken
-//! per smooth fan so that sharp creases do not smear it ([`crate::creases`]);
+//! per smooth fan so that sharp creases do not smear it ([`crate::lines::creases`]);
 //! plus the crease edges between a face that looks towards the eye and one
 //! that looks away.
 
-use crate::creases::Creases;
-use crate::perview::ViewFields;
-use crate::segment::{corner_values, zero_segment, Corners, End, LineKind, Segment, VERTEX};
+use crate::lines::creases::Creases;
+use crate::lines::perview::ViewFields;
+use crate::lines::segment::{corner_values, zero_segment, Corners, End, LineKind, Segment, VERTEX};
 use glam::DVec3;
 use rayon::prelude::*;
 use rdsr_formats::Mesh;

@@ -1,8 +1,8 @@
 //! The visible polylines as an SVG drawing (black strokes of the raster
 //! width on a transparent page of the image's size, one group per line kind).
 
-use crate::segment::LineKind;
-use crate::visibility::Polyline;
+use crate::lines::segment::LineKind;
+use crate::lines::visibility::Polyline;
 use std::fmt::Write;
 
 /// SVG text for `lines` drawn in a `width x height` image.

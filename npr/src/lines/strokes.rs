@@ -3,8 +3,8 @@
 //! each output pixel is thresholded on its covered share, giving a binary
 //! image (255 line, 0 background) whose joints have no gaps.
 
-use crate::config::RasterConfig;
-use crate::visibility::Polyline;
+use crate::lines::config::RasterConfig;
+use crate::lines::visibility::Polyline;
 
 /// Squared distance from `p` to the segment `a`-`b`.
 #[inline]
@@ -72,7 +72,7 @@ pub fn rasterise(lines: &[Polyline], width: u32, height: u32, cfg: &RasterConfig
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::segment::LineKind;
+    use crate::lines::segment::LineKind;
 
     fn cfg() -> RasterConfig {
         RasterConfig { width_px: 1.25, supersample: 4, coverage: 0.5, min_length_px: 0.0 }

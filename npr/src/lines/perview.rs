@@ -1,9 +1,9 @@
 //! The per-view fields at every vertex (DeCarlo et al. 2003 Sec. 3-4 and
 //! 2004 Sec. 3): n.v, the radial curvature kr and the suggestive-contour
 //! test D_w kr tan(theta), for a perspective eye. The curvature work is
-//! done once per mesh ([`crate::curvature`]); this is the cheap per-view part.
+//! done once per mesh ([`crate::lines::curvature`]); this is the cheap per-view part.
 
-use crate::curvature::Curvature;
+use crate::lines::curvature::Curvature;
 use glam::DVec3;
 use rayon::prelude::*;
 use rdsr_formats::Mesh;

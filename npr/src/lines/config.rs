@@ -59,7 +59,7 @@ pub struct NprConfig {
 }
 
 /// `configs/npr.toml`, built in.
-pub const DEFAULT_TOML: &str = include_str!("../../configs/npr.toml");
+pub const DEFAULT_TOML: &str = include_str!("../../../configs/npr.toml");
 
 impl Default for NprConfig {
     fn default() -> Self {

@@ -2,9 +2,9 @@
 //! mesh in its own coordinates and a camera JSON (DESIGN.md section 3), with
 //! errors that name the file and what is wrong, and atomic outputs.
 
-use crate::config::NprConfig;
-use crate::sketch::{Drawing, Lines, Sketcher};
-use crate::svg::svg;
+use crate::lines::config::NprConfig;
+use crate::lines::sketch::{Drawing, Lines, Sketcher};
+use crate::lines::svg::svg;
 use anyhow::{anyhow, bail, Context, Result};
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};
 use rdsr_formats::png::encode_l8;
@@ -92,7 +92,7 @@ pub struct CurvatureFile {
     pub pdir2: Vec<[f64; 3]>,
     pub dcurv: Vec<[f64; 4]>,
     pub feature_size: f64,
-    pub report: crate::curvature::CurvatureReport,
+    pub report: crate::lines::curvature::CurvatureReport,
 }
 
 /// Writes the curvature of `mesh_path` as JSON to `out`.

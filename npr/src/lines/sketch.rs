@@ -3,17 +3,17 @@
 //! occluding and suggestive contours, chained, made visible by ray casting
 //! and rasterised to a binary image (DESIGN.md section 4).
 
-use crate::bvh::MeshBvh;
-use crate::chain::{chain, Chain};
-use crate::config::NprConfig;
-use crate::contours::occluding_contours;
-use crate::creases::{creases, Creases};
-use crate::curvature::{max_weighted_normals, Curvature, CurvatureReport};
-use crate::perview::{view_fields, ViewFields};
-use crate::segment::{LineKind, Segment};
-use crate::strokes::rasterise;
-use crate::suggestive::suggestive_contours;
-use crate::visibility::{Polyline, Visibility};
+use crate::lines::chain::{chain, Chain};
+use crate::lines::config::NprConfig;
+use crate::lines::contours::occluding_contours;
+use crate::lines::creases::{creases, Creases};
+use crate::lines::curvature::{max_weighted_normals, Curvature, CurvatureReport};
+use crate::lines::perview::{view_fields, ViewFields};
+use crate::lines::segment::{LineKind, Segment};
+use crate::lines::strokes::rasterise;
+use crate::lines::suggestive::suggestive_contours;
+use crate::lines::visibility::{Polyline, Visibility};
+use crate::render::bvh::MeshBvh;
 use glam::DVec3;
 use rdsr_formats::{Camera, Mesh};
 use serde::Serialize;

@@ -2,7 +2,7 @@
 //! centre (DESIGN.md section 3): mask, camera-space shading-normal map and
 //! 16-bit depth.
 
-use crate::bvh::{Hit, MeshBvh};
+use crate::render::bvh::{Hit, MeshBvh};
 use glam::DVec3;
 use rayon::prelude::*;
 use rdsr_formats::{Camera, Mesh};

@@ -4,10 +4,10 @@
 //! `rdsr-render` puts into the shard) with `OUT/sketches/<object>.json`
 //! recording the configuration, the inputs and the counts.
 
-use crate::config::NprConfig;
-use crate::curvature::CurvatureReport;
-use crate::samples::{read_level, sample_key, sketches_path, LEVELS};
-use crate::sketch::{DrawStats, Lines, Sketcher};
+use crate::lines::config::NprConfig;
+use crate::lines::curvature::CurvatureReport;
+use crate::lines::sketch::{DrawStats, Lines, Sketcher};
+use crate::stage::render::{read_level, sample_key, sketches_path, LEVELS};
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};

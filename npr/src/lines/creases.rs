@@ -7,7 +7,7 @@
 //! itself a contour where one of its faces looks towards the eye and the
 //! other away (the polyhedral silhouette).
 
-use crate::curvature::max_weight;
+use crate::lines::curvature::max_weight;
 use glam::DVec3;
 use rdsr_formats::Mesh;
 

@@ -1,7 +1,7 @@
 //! `shards/manifest.json`: per shard its split, category, sample count and
 //! SHA-256, with the generator version and the full configuration.
 
-use crate::samples::shard_path;
+use crate::stage::render::shard_path;
 use anyhow::{anyhow, Result};
 use rdsr_formats::atomic::write_json_atomic;
 use rdsr_formats::hash::{json_sha256, sha256_hex};

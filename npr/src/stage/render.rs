@@ -3,9 +3,9 @@
 //! sketch when the NPR stage made one), written as one WebDataset shard
 //! `shards/<split>/<object>.tar` (DESIGN.md section 5).
 
-use crate::bvh::MeshBvh;
-use crate::raster::{silhouette, Culling};
-use crate::render::{render_front, DepthMapping};
+use crate::render::bvh::MeshBvh;
+use crate::render::raster::{silhouette, Culling};
+use crate::render::raycast::{render_front, DepthMapping};
 use anyhow::{anyhow, Context, Result};
 use rayon::prelude::*;
 use rdsr_formats::atomic::write_atomic;
