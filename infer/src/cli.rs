@@ -46,7 +46,7 @@ pub struct InferArgs {
     #[arg(long)]
     pub target_extent: Option<f64>,
     /// Gaps in the strokes up to this many pixels (at 128x128) are closed before flooding.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = SketchConfig::default().close_gap_px)]
     pub close_gap: f64,
     /// Inflate every region of the silhouette, or only the largest.
     #[arg(long, value_enum, default_value_t = RegionsArg::All)]

@@ -19,10 +19,11 @@
 //!    (Zhang-Suen; imageproc has no thinning), and redrawn `line_width_px`
 //!    wide; an output pixel is a line pixel when at least `coverage` of its
 //!    cells are, as the NPR stage rasterises.
-//! 5. **Silhouette**: the centre lines, morphologically closed (imageproc)
-//!    so gaps up to `close_gap_px` are bridged, stop a flood fill from the
-//!    border (imageproc); what the flood does not reach is the object, at
-//!    majority of its cells. A given mask replaces this step.
+//! 5. **Silhouette**: the centre lines, thickened so gaps up to
+//!    `close_gap_px` are bridged, stop a flood fill from the border; the
+//!    flooded outside is grown back by as much (dilation, flood fill:
+//!    imageproc), and the rest is the object, at majority of its cells. A
+//!    given mask replaces this step.
 
 use image::{DynamicImage, GrayImage, ImageReader, Limits, Luma};
 use imageproc::contrast::otsu_level;
@@ -49,6 +50,11 @@ pub struct SketchConfig {
     /// Share of an output pixel's cells that makes it a line pixel.
     pub coverage: f64,
     /// Gaps in the strokes up to this width are closed before flooding.
+    /// Default 6: over every 7th sample of the example shards drawn as 3x
+    /// JPEGs, widths 1, 2, 3, 4, 6 gave mean mask IoUs 0.842, 0.847, 0.891,
+    /// 0.896, 0.902 with 9, 6, 2, 0, 0 sketches enclosing nothing (the NPR
+    /// sketches' outlines have gaps where visibility or the kr < 0 trim cuts
+    /// a contour; the gear fixture has one of 4.5 px).
     pub close_gap_px: f64,
     /// Fewest enclosed pixels (not strokes) for a silhouette.
     pub min_enclosed_px: f64,
@@ -67,7 +73,7 @@ impl Default for SketchConfig {
             line_width_px: 1.25,
             supersample: 4,
             coverage: 0.5,
-            close_gap_px: 3.0,
+            close_gap_px: 6.0,
             min_enclosed_px: 4.0,
             min_contrast: 32,
             max_side_px: 8192,
@@ -282,6 +288,9 @@ fn decode_grey(bytes: &[u8], name: &str, cfg: &SketchConfig) -> Result<GrayImage
     if width == 0 || height == 0 {
         return Err(err(SketchErrorKind::NotAnImage("image of zero size".into())));
     }
+    if r_is_jpeg(bytes) && !has_jpeg_end(bytes) {
+        return Err(err(SketchErrorKind::Truncated("JPEG data without its end-of-image marker (FF D9)".into())));
+    }
     let mut r = reader()?;
     let mut limits = Limits::default();
     limits.max_image_width = Some(cfg.max_side_px);
@@ -290,6 +299,17 @@ fn decode_grey(bytes: &[u8], name: &str, cfg: &SketchConfig) -> Result<GrayImage
     r.limits(limits);
     let img = r.decode().map_err(|e| classify(e, name))?;
     Ok(composite_grey(&img))
+}
+
+fn r_is_jpeg(bytes: &[u8]) -> bool {
+    bytes.starts_with(&[0xFF, 0xD8])
+}
+
+/// Whether a JPEG file ends with its end-of-image marker (trailing padding allowed).
+/// The JPEG decoder fills a cut-off image with grey instead of failing.
+fn has_jpeg_end(bytes: &[u8]) -> bool {
+    let tail = &bytes[bytes.len().saturating_sub(4096)..];
+    tail.windows(2).any(|w| w == [0xFF, 0xD9])
 }
 
 fn classify(e: image::ImageError, name: &str) -> SketchError {
@@ -543,31 +563,36 @@ fn widen(cells: &[bool], side: usize, radius: f64) -> Vec<bool> {
     d2.pixels().map(|p| p[0] <= radius * radius).collect()
 }
 
-/// The silhouette on the fine grid: the centre lines closed with a disc of
-/// `radius` cells (gaps up to twice that are bridged), then everything a
-/// 4-connected flood from the border does not reach. Also returns the
-/// count of enclosed cells that are not lines.
+/// The silhouette on the fine grid. Gaps up to `2 radius` cells are
+/// closed by thickening the centre lines by `radius` before a 4-connected
+/// flood from the border, then growing the flooded outside back by
+/// `radius`: a closing of the outline as a barrier. (A plain morphological
+/// closing of thin strokes does not bridge a gap between two collinear
+/// dashes: a disc touching the gap from the side misses both.) What the
+/// grown outside does not cover is the object, centre lines included.
+/// Also returns the count of enclosed cells: those neither on the
+/// thickened lines nor reached by the flood.
 fn flood_silhouette(skeleton: &[bool], side: usize, radius: f64) -> (Vec<bool>, usize) {
-    let s = side as u32 + 2;
-    let mut barrier = GrayImage::from_fn(s, s, |x, y| {
-        let inside = x > 0 && y > 0 && x <= side as u32 && y <= side as u32;
-        Luma([if inside && skeleton[(y - 1) as usize * side + (x - 1) as usize] { 255 } else { 0 }])
-    });
-    let k = radius.round().clamp(0.0, 255.0) as u8;
-    if k > 0 {
-        let closed = imageproc::morphology::close(&barrier, Norm::L2, k);
-        for (p, c) in barrier.pixels_mut().zip(closed.pixels()) {
-            p[0] = p[0].max(c[0]);
-        }
-    }
+    let k = radius.round().clamp(0.0, 250.0) as u8;
+    let pad = k as usize + 1;
+    let s = (side + 2 * pad) as u32;
+    let at = |x: u32, y: u32| {
+        let (x, y) = (x as usize, y as usize);
+        x >= pad && y >= pad && x < side + pad && y < side + pad && skeleton[(y - pad) * side + (x - pad)]
+    };
+    let lines = GrayImage::from_fn(s, s, |x, y| Luma([if at(x, y) { 255 } else { 0 }]));
+    let mut barrier = if k > 0 { imageproc::morphology::dilate(&lines, Norm::L2, k) } else { lines };
     imageproc::drawing::flood_fill_mut(&mut barrier, 0, 0, Luma([128u8]));
+    let outside = GrayImage::from_fn(s, s, |x, y| Luma([if barrier.get_pixel(x, y)[0] == 128 { 255 } else { 0 }]));
+    let outside = if k > 0 { imageproc::morphology::dilate(&outside, Norm::L2, k) } else { outside };
     let mut inside = vec![false; side * side];
     let mut enclosed = 0;
     for a in 0..side {
         for b in 0..side {
-            let v = barrier.get_pixel(b as u32 + 1, a as u32 + 1)[0];
-            inside[a * side + b] = v != 128;
-            if v == 0 {
+            let (x, y) = ((b + pad) as u32, (a + pad) as u32);
+            inside[a * side + b] = outside.get_pixel(x, y)[0] == 0;
+            // Neither the thickened lines nor reached by the flood.
+            if barrier.get_pixel(x, y)[0] == 0 {
                 enclosed += 1;
             }
         }

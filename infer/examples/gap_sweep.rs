@@ -1,0 +1,63 @@
+//! Mask IoU of the sketch-derived silhouette against the dataset mask, over
+//! shard samples, for several gap widths (3x dark-on-white JPEG input).
+use image::{GrayImage, Luma};
+fn main() {
+    let dir = std::env::args().nth(1).unwrap();
+    let step: usize = std::env::args().nth(2).map(|s| s.parse().unwrap()).unwrap_or(7);
+    let gaps = [3.0, 4.0];
+    let mut per: std::collections::BTreeMap<String, (f64, usize, usize)> = Default::default();
+    let mut sums = vec![(0.0, 0usize, 0usize); gaps.len()];
+    let mut k = 0usize;
+    rdsr_formats::shard::for_each_sample(std::path::Path::new(&dir), None, false, |s| {
+        k += 1;
+        if k % step != 0 {
+            return;
+        }
+        let sk = GrayImage::from_raw(128, 128, s.sketch.clone().unwrap()).unwrap();
+        let m = GrayImage::from_raw(128, 128, s.mask.clone()).unwrap();
+        let big = GrayImage::from_fn(384, 384, |x, y| Luma([255 - sk.get_pixel(x / 3, y / 3)[0]]));
+        let mut jpg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpg, 90).encode_image(&big).unwrap();
+        let ext = rdsr_infer::mask_extent::mask_extent(&s.mask, 128).unwrap() as f64;
+        for (g, acc) in gaps.iter().zip(sums.iter_mut()) {
+            let cfg = rdsr_infer::sketch_input::SketchConfig {
+                target_extent_px: ext,
+                close_gap_px: *g,
+                ..Default::default()
+            };
+            match rdsr_infer::sketch_input::prepare_bytes(&jpg, &s.key, None, &cfg) {
+                Ok(p) => {
+                    let mut best: f64 = 0.0;
+                    for dy in -10i32..=10 {
+                        for dx in -10i32..=10 {
+                            let sh: Vec<bool> = (0..128 * 128)
+                                .map(|i| {
+                                    let (x, y) = ((i % 128) as i32 - dx, (i / 128) as i32 - dy);
+                                    x >= 0 && y >= 0 && x < 128 && y < 128 && m.get_pixel(x as u32, y as u32)[0] > 0
+                                })
+                                .collect();
+                            let got: Vec<bool> = p.mask.pixels().map(|p| p[0] > 0).collect();
+                            best = best.max(rdsr_infer::metrics::mask_iou(&sh, &got));
+                        }
+                    }
+                    acc.0 += best;
+                    acc.1 += 1;
+                    if *g == 4.0 {
+                        let e = per.entry(s.meta.category.clone()).or_default();
+                        e.0 += best;
+                        e.1 += 1;
+                        e.2 += (best >= 0.95) as usize;
+                    }
+                }
+                Err(_) => acc.2 += 1,
+            }
+        }
+    })
+    .unwrap();
+    for (c, (s, n, good)) in &per {
+        println!("gap 4 {c}: mean {:.4}, {good} of {n} >= 0.95", s / *n as f64);
+    }
+    for (g, (s, n, f)) in gaps.iter().zip(&sums) {
+        println!("gap {g}: mean mask IoU {:.4} over {n} samples, {f} failed", s / *n as f64);
+    }
+}
