@@ -1,11 +1,13 @@
 //! Shared data types and file formats of rdsr: the triangle mesh, its
 //! readers and writers (OFF, OBJ, PLY), validation and cleaning, topology
-//! statistics, the camera, per-object metadata and atomic output.
+//! statistics, the camera, per-object metadata, atomic output, and a
+//! 5x7 bitmap font for image labels.
 
 pub mod atomic;
 pub mod camera;
 pub mod clean;
 pub mod error;
+pub mod font;
 pub mod hash;
 pub mod io;
 pub mod mesh;

@@ -10,7 +10,6 @@
 //!   `OUT/sketches/`), the render stage (`rdsr-render run`, one WebDataset
 //!   shard per object), the manifest and the contact sheets (`rdsr-preview`).
 
-pub mod font;
 pub mod lines;
 pub mod render;
 pub mod stage;

@@ -3,12 +3,12 @@
 //! binary (object ids through the manifest, shard paths, `--all`, errors).
 
 use rdsr_formats::camera::{Camera, CameraRecord};
+use rdsr_formats::font::{draw_text, text_height};
 use rdsr_formats::meta::{
     Generator, Manifest, ManifestShard, Normalisation, Pca, SampleMeta, Source, View, SCHEMA_VERSION,
 };
 use rdsr_formats::png::{decode, encode_l16, encode_l8, encode_rgb8, Layout};
 use rdsr_formats::shard::{read_shard, DecodedSample, ShardWriter};
-use rdsr_npr::font::{draw_text, text_height};
 use rdsr_npr::stage::preview::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;

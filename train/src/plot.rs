@@ -1,9 +1,9 @@
 //! The run's loss curve as a PNG (`loss.png`), drawn by hand: the training
 //! loss of every step (light), its mean per epoch and the validation loss
 //! per epoch, against the step, on a log scale, with the labels in the
-//! 5x7 font of `rdsr-preview`.
+//! 5x7 font of `rdsr_formats::font`.
 
-use rdsr_npr::font::{draw_text, text_width};
+use rdsr_formats::font::{draw_text, text_width};
 
 const W: usize = 720;
 const H: usize = 420;

@@ -12,8 +12,8 @@
 //! Output is a pure function of the samples and options, so the same input
 //! gives the same bytes.
 
-use crate::font::{draw_text, text_height, text_width};
 use anyhow::{anyhow, bail, Context, Result};
+use rdsr_formats::font::{draw_text, text_height, text_width};
 use rdsr_formats::meta::Manifest;
 use rdsr_formats::shard::{read_shard, DecodedSample};
 use std::path::{Path, PathBuf};

@@ -1,5 +1,6 @@
 //! A tiny 5x7 bitmap font and a function that draws a string into an RGB8
-//! buffer, for the labels of `rdsr-preview`'s contact sheets.
+//! buffer, for the labels of `rdsr-preview`'s contact sheets and
+//! `rdsr-train`'s plots.
 //!
 //! Why hand-written: the labels need ~45 glyphs (a-z, 0-9, space and
 //! `_ - . : / ( ) ?`); a font crate (and a font file to ship or find on
