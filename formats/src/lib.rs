@@ -7,6 +7,7 @@ pub mod atomic;
 pub mod camera;
 pub mod clean;
 pub mod error;
+pub mod frame;
 pub mod font;
 pub mod hash;
 pub mod io;

@@ -1,6 +1,12 @@
-//! The hard renderer: a BVH over each mesh (`bvh`), front views ray cast
-//! through the pixel centres (`raycast`) and rasterised silhouettes (`raster`).
+//! The renderers: the hard one of the render stage (a BVH over each mesh
+//! (`bvh`), front views ray cast through the pixel centres (`raycast`),
+//! rasterised silhouettes (`raster`)) and the differentiable one's kernels
+//! (soft silhouettes with their gradient (`soft`), the visibility buffer
+//! with barycentric gradients (`zbuffer`), and their benchmark workloads).
 
 pub mod bvh;
 pub mod raster;
 pub mod raycast;
+pub mod soft;
+pub mod soft_workload;
+pub mod zbuffer;

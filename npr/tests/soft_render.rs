@@ -1,0 +1,289 @@
+//! The soft silhouette and the visibility buffer of the differentiable
+//! renderer: analytic values, gradients against central finite differences
+//! in f64 (random small meshes and cameras, with faces that cross the
+//! support radius, the image border and the near plane), bits that do not
+//! depend on the thread count, and bad geometry that is skipped and
+//! counted without NaN.
+
+use rdsr_npr::render::soft::{backward, forward, MeshBatch, SoftCamera, SoftConfig};
+use rdsr_npr::render::zbuffer::{bary_backward, barycentrics, rasterize};
+
+/// A small deterministic generator (SplitMix64), so the cases never change.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next()
+    }
+}
+
+/// A camera at `eye` looking at the origin (up +y unless along it), fov 50 degrees.
+fn look_at(eye: [f64; 3], size: usize) -> SoftCamera {
+    let f = normalize([-eye[0], -eye[1], -eye[2]]);
+    let up = if f[1].abs() > 0.99 { [0.0, 0.0, 1.0] } else { [0.0, 1.0, 0.0] };
+    let r = normalize(cross(f, up));
+    let u = cross(r, f);
+    let rotation = [r, u, [-f[0], -f[1], -f[2]]];
+    let translation = [0, 1, 2].map(|i| -(rotation[i][0] * eye[0] + rotation[i][1] * eye[1] + rotation[i][2] * eye[2]));
+    let t = (25f64).to_radians().tan();
+    let half = size as f64 / 2.0;
+    SoftCamera {
+        rotation,
+        translation,
+        fx: half / t,
+        fy: half / t,
+        cx: half - 0.5,
+        cy: half - 0.5,
+        width: size,
+        height: size,
+    }
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+fn normalize(a: [f64; 3]) -> [f64; 3] {
+    let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    a.map(|x| x / l)
+}
+
+/// A random "blob": `n` random triangles, each around a random centre, sized
+/// from a fraction of a pixel to several pixels at 32x32.
+fn random_mesh(rng: &mut Rng, batch: usize, n: usize, spread: f64, size: f64) -> (Vec<f64>, Vec<[u32; 3]>) {
+    let mut verts = Vec::new();
+    for _ in 0..batch {
+        for _ in 0..n {
+            let centre = [rng.range(-spread, spread), rng.range(-spread, spread), rng.range(-spread, spread)];
+            for _ in 0..3 {
+                for d in 0..3 {
+                    verts.push(centre[d] + rng.range(-size, size));
+                }
+            }
+        }
+    }
+    let faces = (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    (verts, faces)
+}
+
+fn loss(verts: &[f64], batch: usize, faces: &[[u32; 3]], cams: &[SoftCamera], cfg: &SoftConfig, g: &[f64]) -> f64 {
+    let s = forward(MeshBatch { vertices: verts, batch, faces }, cams, cfg).unwrap();
+    s.silhouettes.iter().zip(g).map(|(a, b)| a * b).sum()
+}
+
+/// Max |analytic - central difference| over max |central difference|, and the
+/// worst per-coordinate relative error among coordinates with a gradient
+/// above 1% of the largest.
+fn compare(analytic: &[f64], f: impl Fn(&[f64]) -> f64, x: &[f64], h: f64) -> (f64, f64) {
+    let mut fd = vec![0.0; x.len()];
+    let mut xp = x.to_vec();
+    for i in 0..x.len() {
+        xp[i] = x[i] + h;
+        let a = f(&xp);
+        xp[i] = x[i] - h;
+        let b = f(&xp);
+        xp[i] = x[i];
+        fd[i] = (a - b) / (2.0 * h);
+    }
+    let scale = fd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.0, "no gradient at all: the case is empty");
+    let global = analytic.iter().zip(&fd).fold(0.0f64, |m, (a, b)| m.max((a - b).abs())) / scale;
+    let local = analytic
+        .iter()
+        .zip(&fd)
+        .filter(|(_, b)| b.abs() > 0.01 * scale)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / b.abs()));
+    (global, local)
+}
+
+#[test]
+fn silhouette_gradients_match_central_differences() {
+    let mut rng = Rng(7);
+    // Faces from sub-pixel to several pixels, some crossing the border (spread
+    // reaches outside the 32 px image at distance 3) and the support radius.
+    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8 };
+    let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
+    let cams = [look_at([0.0, 0.0, 3.0], 32), look_at([3.0, 0.5, 0.2], 32), look_at([0.1, 3.0, 0.0], 32)];
+    let state = forward(MeshBatch { vertices: &verts, batch: 2, faces: &faces }, &cams, &cfg).unwrap();
+    assert!(state.silhouettes.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
+    let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
+    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
+    let (global, local) = compare(&analytic, |x| loss(x, 2, &faces, &cams, &cfg, &g), &verts, 1e-6);
+    println!("silhouette gradient: max error {global:.2e} of the largest gradient, worst relative {local:.2e}");
+    assert!(global < 1e-3 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+}
+
+#[test]
+fn near_plane_clipping_gradients_match_central_differences() {
+    let mut rng = Rng(11);
+    // Large triangles through the camera position: each crosses the near plane.
+    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8 };
+    let mut verts = Vec::new();
+    let n = 12;
+    for _ in 0..n {
+        let z = [rng.range(2.2, 2.8), rng.range(2.6, 3.4), rng.range(3.3, 3.9)];
+        for k in 0..3 {
+            verts.extend([rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), z[k]]);
+        }
+    }
+    let faces: Vec<[u32; 3]> = (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let cams = [look_at([0.0, 0.0, 3.0], 24)];
+    let state = forward(MeshBatch { vertices: &verts, batch: 1, faces: &faces }, &cams, &cfg).unwrap();
+    assert!(state.skipped.clipped > 0, "the case must clip faces at the near plane");
+    let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
+    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
+    let (global, local) = compare(&analytic, |x| loss(x, 1, &faces, &cams, &cfg, &g), &verts, 1e-6);
+    println!(
+        "near-plane gradient: max error {global:.2e}, worst relative {local:.2e}, clipped {}",
+        state.skipped.clipped
+    );
+    assert!(global < 1e-3 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+}
+
+#[test]
+fn barycentric_gradients_match_central_differences() {
+    let mut rng = Rng(3);
+    let (verts, faces) = random_mesh(&mut rng, 2, 30, 0.8, 0.4);
+    let cam = look_at([0.4, 0.3, 3.0], 32);
+    let mesh = MeshBatch { vertices: &verts, batch: 2, faces: &faces };
+    let frags = rasterize(mesh, &cam, 0.1).unwrap();
+    let seen = frags.face.iter().filter(|&&f| f != u32::MAX).count();
+    assert!(seen > 100, "the case must cover pixels ({seen})");
+    let g: Vec<f64> = (0..frags.bary.len()).map(|_| rng.range(-1.0, 1.0)).collect();
+    let analytic = bary_backward(mesh, &cam, &frags.face, &g).unwrap();
+    // The faces stay those of the unperturbed buffer: only barycentrics are differentiated.
+    let f = |x: &[f64]| -> f64 {
+        let b = barycentrics(MeshBatch { vertices: x, batch: 2, faces: &faces }, &cam, &frags.face).unwrap();
+        b.iter().zip(&g).map(|(a, b)| a * b).sum()
+    };
+    let (global, local) = compare(&analytic, f, &verts, 1e-6);
+    println!("barycentric gradient: max error {global:.2e}, worst relative {local:.2e}");
+    assert!(global < 1e-6 && local < 1e-4, "gradient error {global:.2e} / {local:.2e}");
+    // Barycentrics sum to one and reproduce the pixel ray's hit depth.
+    for p in 0..frags.face.len() {
+        if frags.face[p] != u32::MAX {
+            let s: f64 = frags.bary[3 * p..3 * p + 3].iter().sum();
+            assert!((s - 1.0).abs() < 1e-12 && frags.bary[3 * p..3 * p + 3].iter().all(|&l| l >= 0.0));
+        }
+    }
+}
+
+#[test]
+fn one_triangle_values() {
+    // A triangle covering the image centre, seen head-on: deep inside S -> 1,
+    // on an edge D = 1/2, far away 0.
+    let cam = look_at([0.0, 0.0, 3.0], 64);
+    let verts: [f64; 9] = [-1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0, 1.0, 0.0];
+    let faces = [[0u32, 1, 2]];
+    let cfg = SoftConfig { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16 };
+    let s = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &cfg).unwrap();
+    let at = |x: usize, y: usize| s.silhouettes[y * 64 + x];
+    assert!((at(32, 32) - 1.0).abs() < 1e-12);
+    assert_eq!(at(0, 0), 0.0);
+    // The bottom edge y = -1 projects to row cy + fy / 3; put a pixel centre on it.
+    let row = cam.cy + cam.fy / 3.0;
+    let cam2 = SoftCamera { cy: cam.cy + (row.round() - row), ..cam };
+    let s2 = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam2], &cfg).unwrap();
+    let v = s2.silhouettes[row.round() as usize * 64 + 32];
+    assert!((v - 0.5).abs() < 1e-6, "on the edge S = {v}");
+    // Two identical triangles: 1 - (1 - D)^2.
+    let twice: Vec<f64> = verts.iter().chain(&verts).copied().collect();
+    let s3 =
+        forward(MeshBatch { vertices: &twice[..], batch: 1, faces: &[[0, 1, 2], [3, 4, 5]] }, &[cam2], &cfg).unwrap();
+    let v3 = s3.silhouettes[row.round() as usize * 64 + 32];
+    assert!((v3 - 0.75).abs() < 1e-6, "two faces on the edge S = {v3}");
+}
+
+#[test]
+fn same_bits_for_any_thread_count() {
+    let mut rng = Rng(5);
+    let (verts, faces) = random_mesh(&mut rng, 3, 200, 1.0, 0.2);
+    let cams = [look_at([0.0, 0.0, 3.0], 64), look_at([3.0, 0.0, 0.0], 64)];
+    let cfg = SoftConfig::default();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let m = MeshBatch { vertices: &verts[..], batch: 3, faces: &faces };
+            let s = forward(m, &cams, &cfg).unwrap();
+            let g: Vec<f64> = s.silhouettes.iter().map(|v| v - 0.5).collect();
+            let grad = backward(&s, &cams, &cfg, &g).unwrap();
+            let fr = rasterize(m, &cams[0], 0.1).unwrap();
+            let gb = bary_backward(m, &cams[0], &fr.face, &fr.bary).unwrap();
+            (
+                s.silhouettes.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                grad.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                fr,
+                gb.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            )
+        })
+    };
+    let (a, b) = (run(1), run(3));
+    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3);
+}
+
+#[test]
+fn bad_geometry_is_skipped_and_counted() {
+    let cam = look_at([0.0, 0.0, 3.0], 32);
+    let cfg = SoftConfig::default();
+    let nan = f64::NAN;
+    let inf = f64::INFINITY;
+    #[rustfmt::skip]
+    let verts = [
+        nan, 0.0, 0.0,   0.5, 0.0, 0.0,   0.0, 0.5, 0.0,      // NaN vertex
+        inf, 0.0, 0.0,   0.5, 0.1, 0.0,   0.0, 0.5, 0.0,      // infinite vertex
+        0.0, 0.0, 0.0,   0.5, 0.5, 0.0,   1.0, 1.0, 0.0,      // collinear: zero area
+        0.1, 0.1, 0.0,   0.1, 0.1, 0.0,   0.3, 0.2, 0.0,      // two equal corners
+        0.0, 0.0, 5.0,   0.5, 0.0, 5.0,   0.0, 0.5, 5.0,      // behind the camera
+        0.0, 0.0, 0.0,   0.5, 0.0, 0.0,   0.0, 0.0, 0.5,      // seen edge-on
+        40.0, 40.0, 0.0, 41.0, 40.0, 0.0, 40.0, 41.0, 0.0,    // leaves the image
+        -0.2, -0.2, 0.0, 0.2, -0.2, 0.0,  0.0, 0.2, 0.0,      // fine
+    ];
+    let faces: Vec<[u32; 3]> = (0..8).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
+    let s = forward(m, &[cam], &cfg).unwrap();
+    assert_eq!(s.skipped.non_finite, 2);
+    assert_eq!(s.skipped.degenerate, 3);
+    assert_eq!(s.skipped.behind_near, 1);
+    assert_eq!(s.skipped.off_image, 1);
+    assert!(s.silhouettes.iter().all(|v| v.is_finite()));
+    assert!(s.silhouettes.iter().any(|&v| v > 0.9), "the good face is drawn");
+    let g = vec![1.0; s.silhouettes.len()];
+    let grad = backward(&s, &[cam], &cfg, &g).unwrap();
+    assert!(grad.iter().all(|v| v.is_finite()));
+    assert!(grad[21 * 3..].iter().any(|&v| v != 0.0) && grad[..21 * 3].iter().all(|&v| v == 0.0));
+    let fr = rasterize(m, &cam, 0.1).unwrap();
+    assert_eq!(fr.non_finite, 2);
+    assert!(fr.bary.iter().chain(&fr.depth).all(|v| v.is_finite()));
+    assert!(fr.face.iter().all(|&f| f == u32::MAX || f == 7));
+    let gb = bary_backward(m, &cam, &fr.face, &vec![1.0; fr.bary.len()]).unwrap();
+    assert!(gb.iter().all(|v| v.is_finite()));
+    // Bad indices and shapes are errors, not panics.
+    assert!(forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &[[0, 1, 99]] }, &[cam], &cfg).is_err());
+    assert!(forward(MeshBatch { vertices: &verts[..5], batch: 1, faces: &faces }, &[cam], &cfg).is_err());
+    assert!(forward(m, &[], &cfg).is_err());
+    assert!(forward(m, &[cam], &SoftConfig { sigma: 0.0, ..cfg }).is_err());
+    assert!(backward(&s, &[cam], &cfg, &g[1..]).is_err());
+}
+
+#[test]
+fn small_sigma_thresholded_equals_the_hard_raster() {
+    // A random closed-ish cloud of triangles: at sigma -> 0, S >= 0.5 exactly
+    // where a pixel centre lies in some face, which is what the z-buffer covers.
+    let mut rng = Rng(9);
+    let (verts, faces) = random_mesh(&mut rng, 1, 300, 0.9, 0.15);
+    let cam = look_at([0.3, 0.2, 3.0], 64);
+    let cfg = SoftConfig { sigma: 1e-9, eps: 1e-4, near: 0.1, tile: 16 };
+    let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
+    let s = forward(m, &[cam], &cfg).unwrap();
+    let fr = rasterize(m, &cam, 0.1).unwrap();
+    let differ = s.silhouettes.iter().zip(&fr.face).filter(|(v, f)| (**v >= 0.5) != (**f != u32::MAX)).count();
+    let covered = fr.face.iter().filter(|&&f| f != u32::MAX).count();
+    assert!(covered > 500);
+    assert!(differ <= 2, "{differ} of {covered} pixels differ");
+}
