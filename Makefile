@@ -40,7 +40,7 @@ preview: render
 	$(BIN)/rdsr-preview --all --out-dir "$(OUT)" --out "$(OUT)/preview.png"
 
 bins:
-	$(CARGO) build --release --locked -p rdsr-prep -p rdsr-npr
+	$(CARGO) build --release --locked -p rdsr-prep -p rdsr-npr -p rdsr-infer
 
 $(BINS): bins
 
@@ -139,6 +139,7 @@ bench-soft: bins $(VENV_BENCH)/.done
 # nightly toolchain; this runs on stable). A panic prints the seed to replay.
 fuzz:
 	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-formats --test fuzz_readers -- --ignored --nocapture
+	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-infer --test fuzz_images -- --ignored --nocapture
 
 # Regenerate the built-in example meshes (they are committed).
 zoo:

@@ -4,7 +4,7 @@ use image::{GrayImage, Luma};
 fn main() {
     let dir = std::env::args().nth(1).unwrap();
     let step: usize = std::env::args().nth(2).map(|s| s.parse().unwrap()).unwrap_or(7);
-    let gaps = [3.0, 4.0];
+    let gaps = [1.0, 2.0, 3.0, 4.0, 6.0];
     let mut per: std::collections::BTreeMap<String, (f64, usize, usize)> = Default::default();
     let mut sums = vec![(0.0, 0usize, 0usize); gaps.len()];
     let mut k = 0usize;
@@ -42,7 +42,7 @@ fn main() {
                     }
                     acc.0 += best;
                     acc.1 += 1;
-                    if *g == 4.0 {
+                    if *g == 6.0 {
                         let e = per.entry(s.meta.category.clone()).or_default();
                         e.0 += best;
                         e.1 += 1;
@@ -55,7 +55,7 @@ fn main() {
     })
     .unwrap();
     for (c, (s, n, good)) in &per {
-        println!("gap 4 {c}: mean {:.4}, {good} of {n} >= 0.95", s / *n as f64);
+        println!("gap 6 {c}: mean {:.4}, {good} of {n} >= 0.95", s / *n as f64);
     }
     for (g, (s, n, f)) in gaps.iter().zip(&sums) {
         println!("gap {g}: mean mask IoU {:.4} over {n} samples, {f} failed", s / *n as f64);

@@ -139,7 +139,7 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
         match infer_one(sketch, args, &scfg, &icfg) {
             Ok(d) => {
                 if !args.quiet {
-                    bar.println(format!(
+                    let line = format!(
                         "{} -> {} ({} vertices, {} faces, {} region{}) in {:.1} ms",
                         sketch.display(),
                         d.out.display(),
@@ -148,7 +148,13 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
                         d.regions,
                         if d.regions == 1 { "" } else { "s" },
                         t.elapsed().as_secs_f64() * 1e3
-                    ));
+                    );
+                    // A bar that draws nowhere (no terminal) also drops its println.
+                    if bar.is_hidden() {
+                        println!("{line}");
+                    } else {
+                        bar.println(line);
+                    }
                 }
             }
             Err(e) => {

@@ -50,11 +50,14 @@ pub struct SketchConfig {
     /// Share of an output pixel's cells that makes it a line pixel.
     pub coverage: f64,
     /// Gaps in the strokes up to this width are closed before flooding.
-    /// Default 6: over every 7th sample of the example shards drawn as 3x
-    /// JPEGs, widths 1, 2, 3, 4, 6 gave mean mask IoUs 0.842, 0.847, 0.891,
-    /// 0.896, 0.902 with 9, 6, 2, 0, 0 sketches enclosing nothing (the NPR
-    /// sketches' outlines have gaps where visibility or the kr < 0 trim cuts
-    /// a contour; the gear fixture has one of 4.5 px).
+    /// Default 6: over every 7th sample of the example shards (231) drawn
+    /// as 3x dark-on-white JPEGs (`examples/gap_sweep.rs`), widths 1, 2, 3,
+    /// 4, 6 gave mean mask IoUs 0.893, 0.898, 0.943, 0.948, 0.953 against
+    /// the dataset masks (best placement within 10 px), with 9, 6, 2, 0, 0
+    /// sketches enclosing nothing: the NPR sketches' outlines have gaps
+    /// where visibility or the kr < 0 trim cuts a contour (the gear fixture
+    /// has one of 4.5 px). Per category at 6: blob 0.976, fourleg 0.921,
+    /// fruit 0.972, star 0.930, vase 0.968.
     pub close_gap_px: f64,
     /// Fewest enclosed pixels (not strokes) for a silhouette.
     pub min_enclosed_px: f64,

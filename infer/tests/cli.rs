@@ -1,0 +1,125 @@
+//! `rdsr-infer` and `rdsr-eval` as a user runs them: meshes with normals
+//! for the good sketches, a message naming each bad one, exit 1 at the
+//! end; `--method sdnet` refused with a clear message; time per sketch.
+
+mod common;
+
+use common::*;
+use image::{GrayImage, Luma};
+use std::process::Command;
+
+fn dark_on_white(name: &str) -> GrayImage {
+    let s = load_l8(name);
+    GrayImage::from_fn(s.width() * 2, s.height() * 2, |x, y| Luma([255 - s.get_pixel(x / 2, y / 2)[0]]))
+}
+
+#[test]
+fn infer_writes_meshes_and_names_bad_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    dark_on_white("blob-lumpy_l0_v12.sketch.png").save(d.join("blob.png")).unwrap();
+    dark_on_white("fruit-pumpkin_l0_v13.sketch.png").save(d.join("pumpkin.jpg")).unwrap();
+    std::fs::write(d.join("notes.png"), "not an image").unwrap();
+    let out = d.join("out");
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+        .args([d.join("blob.png"), d.join("notes.png"), d.join("pumpkin.jpg")])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
+    println!("{stdout}{stderr}");
+    assert_eq!(r.status.code(), Some(1));
+    assert!(stderr.contains(&format!("{}: not a PNG or JPEG image", d.join("notes.png").display())), "{stderr}");
+    assert!(stderr.contains("2 of 3 sketches done, 1 failed"), "{stderr}");
+    assert!(stdout.contains(" ms"), "{stdout}");
+    for stem in ["blob", "pumpkin"] {
+        let path = out.join(format!("{stem}.obj"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let (nv, nn) = (
+            text.lines().filter(|l| l.starts_with("v ")).count(),
+            text.lines().filter(|l| l.starts_with("vn ")).count(),
+        );
+        assert!(nv > 100 && nv == nn, "{stem}: {nv} vertices, {nn} normals");
+        let mesh = rdsr_formats::io::read_mesh(&path).unwrap();
+        assert_closed_genus0(&mesh, rdsr_formats::topology::topology(&mesh).components);
+    }
+    assert!(!out.join("notes.obj").exists());
+    // PLY output, with the normals.
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+        .arg(d.join("blob.png"))
+        .args(["--format", "ply", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success());
+    let bytes = std::fs::read(out.join("blob.ply")).unwrap();
+    assert!(rdsr_formats::ply::read_ply_normals(&bytes, "blob.ply").unwrap().is_some());
+}
+
+#[test]
+fn sdnet_and_preview_are_refused_until_built() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str]| {
+        let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+            .arg(data("blob-lumpy_l0_v12.sketch.png"))
+            .arg("--out")
+            .arg(dir.path())
+            .args(extra)
+            .output()
+            .unwrap();
+        (r.status.code(), String::from_utf8_lossy(&r.stderr).into_owned())
+    };
+    let (code, err) = run(&["--method", "sdnet", "--model", "runs/sd"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("the SD-Net model is not built yet") && err.contains("runs/sd"), "{err}");
+    let (code, err) = run(&["--preview"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--preview is not built yet"), "{err}");
+    assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "nothing written");
+}
+
+/// Time per sketch of `rdsr-infer --method inflate`, reading and writing
+/// included (whole process over 20 sketches, so start-up is shared).
+#[test]
+fn inflate_time_per_sketch() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = Vec::new();
+    for k in 0..20 {
+        let f = FIXTURES[k % FIXTURES.len()];
+        let p = dir.path().join(format!("s{k}.png"));
+        dark_on_white(&format!("{f}.sketch.png")).save(&p).unwrap();
+        files.push(p);
+    }
+    let t = std::time::Instant::now();
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+        .args(&files)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let per = t.elapsed().as_secs_f64() * 1e3 / files.len() as f64;
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    println!("rdsr-infer --method inflate: {per:.1} ms per 256x256 sketch (process start shared by 20)");
+    assert!(per < 250.0, "{per} ms per sketch");
+}
+
+#[test]
+fn eval_compare_prints_the_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let mask = load_l8("blob-lumpy_l0_v12.mask.png");
+    let m = rdsr_infer::inflate::inflate(&mask, &Default::default()).unwrap();
+    let a = dir.path().join("a.obj");
+    rdsr_infer::mesh_out::write_mesh(&a, &m.mesh, &m.normals, rdsr_infer::mesh_out::MeshFormat::Obj).unwrap();
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-eval")).arg("compare").args([&a, &a]).arg("--json").output().unwrap();
+    assert!(r.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    // A mesh against itself: every sample lies on the other surface.
+    let metrics = &v["metrics"];
+    assert!(metrics["chamfer_l2"].as_f64().unwrap() < 1e-12);
+    assert!(metrics["normal_distance_deg"].as_f64().unwrap() < 1e-3);
+    assert_eq!(metrics["fscore"][0]["f"].as_f64().unwrap(), 1.0);
+    assert_eq!(v["front"]["mask_iou"].as_f64().unwrap(), 1.0);
+    assert!(v["front"]["mean_abs"].as_f64().unwrap() < 1e-12);
+}
