@@ -2,8 +2,12 @@
 //! the renderers and the trainer: OpenGL camera space (x right, y up,
 //! looking down -z), square pixels, pixel (0,0) at the top-left, one ray
 //! through each pixel centre.
+//!
+//! [`Pinhole`] is the one projection between camera space and pixel
+//! coordinates; [`PixelGrid`] names the two ways of numbering pixel
+//! positions that its users write their formulas in.
 
-use glam::{DMat4, DVec3};
+use glam::{DMat4, DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
 /// A camera as users write it in JSON:
@@ -31,6 +35,130 @@ pub enum CameraError {
     BadSize(u32, u32),
     #[error("non-finite camera value")]
     NonFinite,
+}
+
+/// Where pixel coordinates `(u, v)` (u to the right, v down, row 0 at the
+/// top) put the pixels of an image `w` wide and `h` high.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PixelGrid {
+    /// Integers are pixel centres: pixel (row `i`, column `j`) is centred
+    /// at `(j, i)` and covers `[j - 0.5, j + 0.5] x [i - 0.5, i + 0.5]`; the
+    /// image spans `[-0.5, w - 0.5] x [-0.5, h - 0.5]`. The rasterisers and
+    /// the line drawings work in it ([`Pinhole::project`]).
+    Centres,
+    /// Integers are pixel corners: pixel (`i`, `j`) spans `[j, j + 1) x
+    /// [i, i + 1)`, its centre at `(j + 0.5, i + 0.5)`; the image spans
+    /// `[0, w] x [0, h]`. DESIGN.md's ray formula is written in it.
+    Corners,
+}
+
+/// The pinhole projection of a [`Camera`] between camera space and pixel
+/// coordinates, with its intrinsics in the pixel-centre convention
+/// ([`PixelGrid::Centres`]): with `t = tan(fov_y / 2)` and `a = w / h`,
+/// `fx = (w/2) / (t a)`, `fy = (h/2) / t`, `cx = w/2 - 0.5`, `cy = h/2 - 0.5`,
+/// and a camera-space point `(x, y, z)` in front of the camera (`z < 0`) is at
+/// `u = cx + fx x / (-z)`, `v = cy - fy y / (-z)`.
+///
+/// The ray through a pixel position ([`Pinhole::ray`]) is its inverse,
+/// written as DESIGN.md writes it: `((2 u'/w - 1) t a, (1 - 2 v'/h) t, -1)`
+/// with `(u', v')` the position in the pixel-corner convention. The ray
+/// casting of the render stage, the rasterised silhouettes and the line
+/// drawings all go through this type, so they share one projection (and
+/// their floating-point operations, so the shard bytes do not depend on
+/// which of them a value came from).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pinhole {
+    width: f64,
+    height: f64,
+    tan_x: f64,
+    tan_y: f64,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+}
+
+impl Pinhole {
+    pub fn new(cam: &Camera) -> Self {
+        let t = (cam.fov_y_deg.to_radians() * 0.5).tan();
+        let a = cam.width as f64 / cam.height as f64;
+        let (w, h) = (cam.width as f64, cam.height as f64);
+        let (tan_x, tan_y) = (t * a, t);
+        Self {
+            width: w,
+            height: h,
+            tan_x,
+            tan_y,
+            fx: w * 0.5 / tan_x,
+            fy: h * 0.5 / tan_y,
+            cx: w * 0.5 - 0.5,
+            cy: h * 0.5 - 0.5,
+        }
+    }
+
+    /// Pixels per unit of `x / (-z)`: `(w/2) / (tan(fov_y/2) w/h)`.
+    #[inline]
+    pub fn fx(&self) -> f64 {
+        self.fx
+    }
+
+    /// Pixels per unit of `y / (-z)`: `(h/2) / tan(fov_y/2)`.
+    #[inline]
+    pub fn fy(&self) -> f64 {
+        self.fy
+    }
+
+    /// Column of the principal point (the image centre) with pixel centres at integers: `w/2 - 0.5`.
+    #[inline]
+    pub fn cx(&self) -> f64 {
+        self.cx
+    }
+
+    /// Row of the principal point with pixel centres at integers: `h/2 - 0.5`.
+    #[inline]
+    pub fn cy(&self) -> f64 {
+        self.cy
+    }
+
+    /// `x / (-z)` at the image's right edge: `tan(fov_y/2) w/h`.
+    #[inline]
+    pub fn tan_x(&self) -> f64 {
+        self.tan_x
+    }
+
+    /// `y / (-z)` at the image's top edge: `tan(fov_y/2)`.
+    #[inline]
+    pub fn tan_y(&self) -> f64 {
+        self.tan_y
+    }
+
+    /// Pixel position `(u, v)` ([`PixelGrid::Centres`]: pixel (row `i`,
+    /// column `j`) is centred at `(j, i)`) of the camera-space point `p`:
+    /// `u = cx + fx x / (-z)`, `v = cy - fy y / (-z)`. Meaningful for points
+    /// in front of the camera (`z < 0`).
+    #[inline]
+    pub fn project(&self, p: DVec3) -> DVec2 {
+        let d = -p.z;
+        DVec2::new(self.cx + self.fx * p.x / d, self.cy - self.fy * p.y / d)
+    }
+
+    /// Camera-space direction `(x, y, -1)` (not normalised) of the ray
+    /// through pixel position `(u, v)` in the convention `grid`; the
+    /// inverse of [`Pinhole::project`]. With `(u', v')` the position in the
+    /// corner convention (`(u + 0.5, v + 0.5)` for [`PixelGrid::Centres`]):
+    /// `x = (2 u'/w - 1) tan_x`, `y = (1 - 2 v'/h) tan_y`, DESIGN.md's
+    /// formula. The ray through the centre of pixel (`i`, `j`) is
+    /// `ray(j, i, Centres)`, bit for bit `ray(j + 0.5, i + 0.5, Corners)`.
+    #[inline]
+    pub fn ray(&self, u: f64, v: f64, grid: PixelGrid) -> DVec3 {
+        let (u, v) = match grid {
+            PixelGrid::Centres => (u + 0.5, v + 0.5),
+            PixelGrid::Corners => (u, v),
+        };
+        let x = (2.0 * u / self.width - 1.0) * self.tan_x;
+        let y = (1.0 - 2.0 * v / self.height) * self.tan_y;
+        DVec3::new(x, y, -1.0)
+    }
 }
 
 /// Orthonormal camera frame in world space.
@@ -92,15 +220,18 @@ impl Camera {
         )
     }
 
+    /// The camera's projection between camera space and pixels.
+    pub fn pinhole(&self) -> Pinhole {
+        Pinhole::new(self)
+    }
+
     /// Camera-space direction (not normalised) of the ray through the centre
-    /// of pixel (row `i`, column `j`): `(x t a, y t, -1)` with
-    /// `x = 2(j+0.5)/w - 1`, `y = 1 - 2(i+0.5)/h`, `t = tan(fov_y/2)`, `a = w/h`.
+    /// of pixel (row `i`, column `j`): `(x (t a), y t, -1)` with
+    /// `x = 2(j+0.5)/w - 1`, `y = 1 - 2(i+0.5)/h`, `t = tan(fov_y/2)`, `a = w/h`
+    /// ([`Pinhole::ray`] at `(j, i)`, [`PixelGrid::Centres`]; fractional
+    /// `i`, `j` are positions between centres).
     pub fn ray_camera(&self, i: f64, j: f64) -> DVec3 {
-        let t = (self.fov_y_deg.to_radians() * 0.5).tan();
-        let a = self.width as f64 / self.height as f64;
-        let x = 2.0 * (j + 0.5) / self.width as f64 - 1.0;
-        let y = 1.0 - 2.0 * (i + 0.5) / self.height as f64;
-        DVec3::new(x * t * a, y * t, -1.0)
+        self.pinhole().ray(j, i, PixelGrid::Centres)
     }
 
     /// World-space unit direction of the ray through pixel (row `i`, column `j`).
@@ -115,25 +246,19 @@ impl Camera {
 /// of view worked out once (what [`Camera::ray_world`] does per call).
 pub struct PixelRays {
     frame: Frame,
-    tx: f64,
-    ty: f64,
-    width: f64,
-    height: f64,
+    pinhole: Pinhole,
 }
 
 impl PixelRays {
     pub fn new(cam: &Camera) -> Self {
-        let t = (cam.fov_y_deg.to_radians() * 0.5).tan();
-        let a = cam.width as f64 / cam.height as f64;
-        Self { frame: cam.frame(), tx: t * a, ty: t, width: cam.width as f64, height: cam.height as f64 }
+        Self { frame: cam.frame(), pinhole: Pinhole::new(cam) }
     }
 
     /// Unit world direction through the centre of pixel (row `i`, column `j`).
     #[inline]
     pub fn world(&self, i: usize, j: usize) -> DVec3 {
-        let x = (2.0 * (j as f64 + 0.5) / self.width - 1.0) * self.tx;
-        let y = (1.0 - 2.0 * (i as f64 + 0.5) / self.height) * self.ty;
-        (self.frame.right * x + self.frame.up * y + self.frame.forward).normalize()
+        let d = self.pinhole.ray(j as f64, i as f64, PixelGrid::Centres);
+        (self.frame.right * d.x + self.frame.up * d.y + self.frame.forward).normalize()
     }
 }
 
@@ -219,6 +344,113 @@ mod tests {
         let r = PixelRays::new(&c);
         for (i, j) in [(0, 0), (31, 63), (10, 20)] {
             assert!((r.world(i, j) - c.ray_world(i as f64, j as f64)).length() < 1e-14);
+        }
+    }
+
+    fn cameras() -> Vec<Camera> {
+        let odd = |fov_y_deg, width, height| Camera {
+            position: [1.0, 2.0, 2.0],
+            target: [0.1, 0.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+            fov_y_deg,
+            width,
+            height,
+        };
+        vec![cam(), odd(40.0, 64, 32), odd(75.0, 7, 5), odd(20.0, 3, 11)]
+    }
+
+    /// Pixel positions of every sort: centres, corners, the image edges, in between.
+    fn positions(c: &Camera) -> Vec<(f64, f64)> {
+        let (w, h) = (c.width as f64, c.height as f64);
+        let mut out = vec![(0.0, 0.0), (w - 1.0, h - 1.0), (w, h), (-0.5, -0.5), (0.25, h * 0.5), (w * 0.3, 0.7)];
+        for k in 0..7 {
+            out.push((((k * 37) % c.width as usize) as f64, ((k * 11) % c.height as usize) as f64));
+        }
+        out
+    }
+
+    #[test]
+    fn pinhole_intrinsics_are_the_documented_ones() {
+        for c in cameras() {
+            let p = c.pinhole();
+            let t = (c.fov_y_deg.to_radians() / 2.0).tan();
+            let (w, h) = (c.width as f64, c.height as f64);
+            let a = w / h;
+            assert!((p.fx() - (w / 2.0) / (t * a)).abs() < 1e-12 * p.fx());
+            assert!((p.fy() - (h / 2.0) / t).abs() < 1e-12 * p.fy());
+            assert_eq!((p.cx(), p.cy()), (w / 2.0 - 0.5, h / 2.0 - 0.5));
+            assert!((p.tan_x() - t * a).abs() < 1e-15 && (p.tan_y() - t).abs() < 1e-15);
+            // Square pixels: fx == fy up to rounding.
+            assert!((p.fx() - p.fy()).abs() < 1e-12 * p.fy());
+        }
+    }
+
+    #[test]
+    fn project_inverts_ray_in_both_conventions() {
+        for c in cameras() {
+            let p = c.pinhole();
+            for (u, v) in positions(&c) {
+                let centres = p.ray(u, v, PixelGrid::Centres);
+                // The same pixel position named in the corner convention.
+                assert_eq!(centres, p.ray(u + 0.5, v + 0.5, PixelGrid::Corners));
+                assert_eq!(centres.z, -1.0);
+                for depth in [0.1, 1.0, 3.0, 10.0] {
+                    let q = p.project(centres * depth);
+                    assert!((q.x - u).abs() < 1e-9 && (q.y - v).abs() < 1e-9, "{c:?} ({u}, {v}) -> {q}");
+                    // The pixel-centre intrinsics' own inverse, (u - cx) / fx.
+                    let x = (u - p.cx()) / p.fx();
+                    let y = -(v - p.cy()) / p.fy();
+                    assert!((centres.x - x).abs() < 1e-12 && (centres.y - y).abs() < 1e-12);
+                }
+            }
+            // The corner convention's image corners are the field of view's.
+            let d = p.ray(0.0, 0.0, PixelGrid::Corners);
+            assert!((d.x + p.tan_x()).abs() < 1e-15 && (d.y - p.tan_y()).abs() < 1e-15);
+            let d = p.ray(c.width as f64, c.height as f64, PixelGrid::Corners);
+            assert!((d.x - p.tan_x()).abs() < 1e-15 && (d.y + p.tan_y()).abs() < 1e-15);
+        }
+    }
+
+    /// The formulas as they were written before [`Pinhole`] (ray casting,
+    /// rasteriser projection, `ray_camera`): the same bits, so the shards
+    /// do not change.
+    #[test]
+    fn pinhole_keeps_the_bits_of_the_former_formulas() {
+        for c in cameras() {
+            let (w, h) = (c.width as f64, c.height as f64);
+            let t = (c.fov_y_deg.to_radians() * 0.5).tan();
+            let a = w / h;
+            let p = c.pinhole();
+            let rays = PixelRays::new(&c);
+            let f = c.frame();
+            for i in 0..c.height as usize {
+                for j in 0..c.width as usize {
+                    // PixelRays::world (the render stage's rays).
+                    let x = (2.0 * (j as f64 + 0.5) / w - 1.0) * (t * a);
+                    let y = (1.0 - 2.0 * (i as f64 + 0.5) / h) * t;
+                    let old = (f.right * x + f.up * y + f.forward).normalize();
+                    assert_eq!(rays.world(i, j).to_array().map(f64::to_bits), old.to_array().map(f64::to_bits));
+                    // Camera::ray_camera: `x * t * a` then, the same bits when w == h.
+                    let x = 2.0 * (j as f64 + 0.5) / w - 1.0;
+                    let old = DVec3::new(x * t * a, y, -1.0);
+                    let new = c.ray_camera(i as f64, j as f64);
+                    if c.width == c.height {
+                        assert_eq!(new.to_array().map(f64::to_bits), old.to_array().map(f64::to_bits));
+                    } else {
+                        assert!((new - old).length() <= 2.0 * f64::EPSILON * old.length());
+                    }
+                }
+            }
+            // The rasteriser's projector.
+            let (fx, fy, cx, cy) = (w * 0.5 / (t * a), h * 0.5 / t, w * 0.5 - 0.5, h * 0.5 - 0.5);
+            for k in 0..200 {
+                let s = k as f64;
+                let rel = DVec3::new((s * 0.37).sin(), (s * 0.73).cos(), 0.5 + (s * 0.11).sin() * 0.4) - f.eye;
+                let zf = rel.dot(f.forward);
+                let old = (cx + fx * rel.dot(f.right) / zf, cy - fy * rel.dot(f.up) / zf);
+                let q = p.project(DVec3::new(rel.dot(f.right), rel.dot(f.up), -zf));
+                assert_eq!((q.x.to_bits(), q.y.to_bits()), (old.0.to_bits(), old.1.to_bits()));
+            }
         }
     }
 

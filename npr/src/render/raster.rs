@@ -5,34 +5,30 @@
 //! it against the ray-cast mask of the same camera.
 
 use glam::DVec3;
+use rdsr_formats::camera::{Frame, Pinhole};
 use rdsr_formats::{Camera, Mesh};
 
-/// Projection of object points into pixel coordinates of one camera.
+/// Projection of object points into pixel coordinates of one camera
+/// ([`Pinhole::project`] after the object scale and the camera frame).
 pub struct Projector {
-    frame: rdsr_formats::camera::Frame,
-    /// Pixels per unit of x / z and y / z, and the principal point.
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
+    frame: Frame,
+    pinhole: Pinhole,
     scale: f64,
 }
 
 impl Projector {
     pub fn new(cam: &Camera, scale: f64) -> Self {
-        let t = (cam.fov_y_deg.to_radians() * 0.5).tan();
-        let a = cam.width as f64 / cam.height as f64;
-        let (w, h) = (cam.width as f64, cam.height as f64);
-        Self { frame: cam.frame(), fx: w * 0.5 / (t * a), fy: h * 0.5 / t, cx: w * 0.5 - 0.5, cy: h * 0.5 - 0.5, scale }
+        Self { frame: cam.frame(), pinhole: Pinhole::new(cam), scale }
     }
 
-    /// Column, row (pixel centres at integers) and distance in front of the
-    /// camera of the object point `p` scaled by `scale`.
+    /// Column, row (pixel centres at integers, [`rdsr_formats::camera::PixelGrid::Centres`])
+    /// and distance in front of the camera of the object point `p` scaled by `scale`.
     #[inline]
     pub fn project(&self, p: DVec3) -> (f64, f64, f64) {
         let rel = p * self.scale - self.frame.eye;
         let zf = rel.dot(self.frame.forward);
-        (self.cx + self.fx * rel.dot(self.frame.right) / zf, self.cy - self.fy * rel.dot(self.frame.up) / zf, zf)
+        let uv = self.pinhole.project(DVec3::new(rel.dot(self.frame.right), rel.dot(self.frame.up), -zf));
+        (uv.x, uv.y, zf)
     }
 }
 
