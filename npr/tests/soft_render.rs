@@ -287,3 +287,52 @@ fn small_sigma_thresholded_equals_the_hard_raster() {
     assert!(covered > 500);
     assert!(differ <= 2, "{differ} of {covered} pixels differ");
 }
+
+#[test]
+fn kernels_use_the_pinhole_projection() {
+    // A camera off every axis; points projected by formats' Pinhole.
+    let cam = rdsr_formats::Camera {
+        position: [1.2, 0.7, 2.6],
+        target: [0.1, -0.1, 0.0],
+        up: [0.0, 1.0, 0.2],
+        fov_y_deg: 50.0,
+        width: 48,
+        height: 48,
+    };
+    let soft_cam = SoftCamera::from_camera(&cam);
+    let pin = cam.pinhole();
+    let w2c = cam.world_to_camera();
+    let cfg = SoftConfig { sigma: 1e-9, ..SoftConfig::default() };
+    let c2w = w2c.inverse();
+    for (i, j, depth) in [(20usize, 31usize, 2.7), (7, 3, 3.4), (40, 44, 2.2)] {
+        // A small triangle (about 0.3 px) around the point Pinhole puts on pixel (i, j)'s ray
+        // covers exactly that pixel.
+        let ray = pin.ray(j as f64, i as f64, rdsr_formats::camera::PixelGrid::Centres);
+        let pc = ray * depth;
+        let uv = pin.project(pc);
+        assert!((uv.x - j as f64).abs() < 1e-12 && (uv.y - i as f64).abs() < 1e-12);
+        let e = 0.3 / pin.fy() * depth;
+        let tri =
+            [pc + glam::DVec3::new(-e, -e, 0.0), pc + glam::DVec3::new(e, -e, 0.0), pc + glam::DVec3::new(0.0, e, 0.0)];
+        let verts: Vec<f64> = tri.iter().flat_map(|q| c2w.transform_point3(*q).to_array()).collect();
+        let faces = [[0u32, 1, 2]];
+        let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
+        let s = forward(m, &[soft_cam], &cfg).unwrap();
+        let lit: Vec<usize> = (0..48 * 48).filter(|&k| s.silhouettes[k] >= 0.5).collect();
+        assert_eq!(lit, vec![i * 48 + j], "pixel ({i}, {j})");
+        let p = c2w.transform_point3(pc);
+        // A large triangle through p: the z-buffer's hit at p's pixel lies on Pinhole's ray.
+        let big = [p.x - 0.3, p.y - 0.3, p.z, p.x + 0.3, p.y - 0.2, p.z, p.x, p.y + 0.3, p.z + 0.1];
+        let m = MeshBatch { vertices: &big[..], batch: 1, faces: &faces };
+        let fr = rasterize(m, &soft_cam, 0.1).unwrap();
+        let k = i * 48 + j;
+        assert_eq!(fr.face[k], 0);
+        let l = &fr.bary[3 * k..3 * k + 3];
+        let corner = |c: usize| w2c.transform_point3(glam::DVec3::new(big[3 * c], big[3 * c + 1], big[3 * c + 2]));
+        let hit = corner(0) * l[0] + corner(1) * l[1] + corner(2) * l[2];
+        let ray = pin.ray(j as f64, i as f64, rdsr_formats::camera::PixelGrid::Centres);
+        let along = ray * (hit.z / ray.z);
+        assert!((hit - along).length() < 1e-12, "hit {hit} is off the pixel ray {ray}");
+        assert!((fr.depth[k] + hit.z).abs() < 1e-12);
+    }
+}

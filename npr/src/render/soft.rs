@@ -91,17 +91,15 @@ impl SoftCamera {
     /// pixel-centre intrinsics of `formats::camera`.
     pub fn from_camera(cam: &rdsr_formats::Camera) -> Self {
         let m = cam.world_to_camera();
-        let t = (cam.fov_y_deg.to_radians() * 0.5).tan();
-        let a = cam.width as f64 / cam.height as f64;
-        let (w, h) = (cam.width as f64, cam.height as f64);
+        let k = cam.pinhole();
         let col = |j: usize| m.col(j);
         Self {
             rotation: [0, 1, 2].map(|r| [col(0)[r], col(1)[r], col(2)[r]]),
             translation: [col(3)[0], col(3)[1], col(3)[2]],
-            fx: w * 0.5 / (t * a),
-            fy: h * 0.5 / t,
-            cx: w * 0.5 - 0.5,
-            cy: h * 0.5 - 0.5,
+            fx: k.fx(),
+            fy: k.fy(),
+            cx: k.cx(),
+            cy: k.cy(),
             width: cam.width as usize,
             height: cam.height as usize,
         }
@@ -541,7 +539,8 @@ fn shade_tile_body<T: Real>(img: &Image<T>, tile: usize, tx: usize, t: usize, sc
     // Rows padded by LANES so a lane block never needs a tail loop.
     let stride = t + LANES;
     let mut acc = vec![T::one(); t * stride];
-    let mut pairs = 0usize;
+    // Pairs per lane, summed at the end (a scalar count in the lane loop would not vectorise).
+    let mut counts = [0u32; LANES];
     let (ox, oy) = ((tile % tx) * t, (tile / tx) * t);
     // Pixel coordinates as floats, worked out once (a conversion in the lane loop would not vectorise).
     let coords: Vec<T> = (0..ox.max(oy) + t + LANES).map(|v| c(v as f64)).collect();
@@ -562,9 +561,9 @@ fn shade_tile_body<T: Real>(img: &Image<T>, tile: usize, tx: usize, t: usize, sc
                 let live = (x1 + 1 - xb).min(LANES);
                 let dst = &mut row[xb - ox..xb - ox + LANES];
                 for i in 0..LANES {
-                    let keep = i < live && f[i] != T::one();
-                    pairs += keep as usize;
-                    dst[i] = if i < live { dst[i] * f[i] } else { dst[i] };
+                    let f = if i < live { f[i] } else { T::one() };
+                    counts[i] += (f != T::one()) as u32;
+                    dst[i] = dst[i] * f;
                 }
                 xb += LANES;
             }
@@ -575,7 +574,7 @@ fn shade_tile_body<T: Real>(img: &Image<T>, tile: usize, tx: usize, t: usize, sc
     for r in 0..t {
         out.extend_from_slice(&acc[r * stride..r * stride + t]);
     }
-    (out, pairs)
+    (out, counts.iter().map(|&c| c as usize).sum())
 }
 
 /// Per lane and edge: the gradient of `x = delta scale d^2` pushed to the
