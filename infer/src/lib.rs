@@ -12,4 +12,5 @@ pub mod mesh_out;
 pub mod metrics;
 pub mod outline;
 pub mod raster;
+pub mod render;
 pub mod sketch_input;

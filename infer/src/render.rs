@@ -1,0 +1,193 @@
+//! Rendering a mesh of the front frame with the project's renderers: the
+//! z-buffer of `rdsr_npr::render::zbuffer` (per pixel centre the nearest
+//! face, perspective-correct barycentrics and the depth along -z: the same
+//! hits as the dataset's ray-cast `depth.png`) for depth maps and shaded
+//! pictures, and the raster silhouettes of `rdsr_npr::render::raster`
+//! (every face, either winding) for the six-view silhouettes.
+
+use crate::metrics::DepthMap;
+use glam::DVec3;
+use rdsr_formats::{Camera, Mesh};
+use rdsr_npr::render::raster::{silhouette, Culling};
+use rdsr_npr::render::soft::{MeshBatch, SoftCamera};
+use rdsr_npr::render::zbuffer::{rasterize, Fragments};
+
+/// Hits nearer than this to the eye do not count (the dataset's cameras see
+/// every object whole, at distance 3 - 1.2 or more).
+pub const NEAR: f64 = 1e-6;
+
+/// The z-buffer of `mesh` (front-frame coordinates) seen by `cam`.
+pub fn fragments(mesh: &Mesh, cam: &Camera) -> Fragments<f64> {
+    let vertices: Vec<f64> = mesh.positions.iter().flat_map(|p| p.to_array()).collect();
+    let batch = MeshBatch { vertices: &vertices, batch: 1, faces: &mesh.faces };
+    rasterize(batch, &SoftCamera::from_camera(cam), NEAR).expect("a mesh with valid indices and a valid camera")
+}
+
+/// The depth map (camera-space depth along -z) and mask of `mesh` seen by `cam`.
+pub fn depth_map(mesh: &Mesh, cam: &Camera) -> DepthMap {
+    let f = fragments(mesh, cam);
+    let mask = f.face.iter().map(|&x| x != Fragments::<f64>::NONE).collect();
+    DepthMap { width: f.width, height: f.height, depth: f.depth, mask }
+}
+
+/// The hard silhouettes of `mesh` (already in the frame: scale 1) in each
+/// camera, every face drawn.
+pub fn silhouettes<const N: usize>(mesh: &Mesh, cams: &[Camera; N]) -> [Vec<bool>; N] {
+    cams.each_ref().map(|c| silhouette(mesh, c, 1.0, Culling::None).into_iter().map(|v| v != 0).collect())
+}
+
+/// An RGB8 picture.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rgb {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<u8>,
+}
+
+impl Rgb {
+    pub fn new(width: usize, height: usize, colour: [u8; 3]) -> Self {
+        Self { width, height, data: colour.repeat(width * height) }
+    }
+
+    pub fn get(&self, x: usize, y: usize) -> [u8; 3] {
+        let o = 3 * (y * self.width + x);
+        [self.data[o], self.data[o + 1], self.data[o + 2]]
+    }
+
+    pub fn set(&mut self, x: usize, y: usize, c: [u8; 3]) {
+        if x < self.width && y < self.height {
+            let o = 3 * (y * self.width + x);
+            self.data[o..o + 3].copy_from_slice(&c);
+        }
+    }
+
+    /// Copies `src` scaled by an integer factor (nearest) with its top-left at (x, y).
+    pub fn blit(&mut self, src: &Rgb, x: usize, y: usize, scale: usize) {
+        for sy in 0..src.height * scale {
+            for sx in 0..src.width * scale {
+                self.set(x + sx, y + sy, src.get(sx / scale, sy / scale));
+            }
+        }
+    }
+
+    pub fn fill_rect(&mut self, x: usize, y: usize, w: usize, h: usize, c: [u8; 3]) {
+        for yy in y..(y + h).min(self.height) {
+            for xx in x..(x + w).min(self.width) {
+                self.set(xx, yy, c);
+            }
+        }
+    }
+
+    /// Draws `s` in the 5x7 font at `scale`, clipped to the picture.
+    pub fn text(&mut self, x: usize, y: usize, s: &str, c: [u8; 3], scale: usize) {
+        let w = self.width;
+        rdsr_formats::font::draw_text(&mut self.data, w, x, y, s, c, scale, w.saturating_sub(x));
+    }
+
+    pub fn png(&self) -> Vec<u8> {
+        rdsr_formats::png::encode_rgb8(&self.data, self.width as u32, self.height as u32)
+    }
+}
+
+/// Background of the shaded pictures.
+pub const BACKGROUND: [u8; 3] = [255, 255, 255];
+/// Colour of a mesh without per-vertex colours.
+pub const CLAY: [f64; 3] = [0.78, 0.76, 0.72];
+
+/// A camera at distance 3 from the frame's origin, looking at it from
+/// azimuth `az` (degrees, from +z towards +x) and elevation `el` (degrees,
+/// towards +y), up +y, 50 degrees, `size` pixels square.
+pub fn orbit_camera(az: f64, el: f64, size: u32) -> Camera {
+    let (a, e) = (az.to_radians(), el.to_radians());
+    let p = DVec3::new(a.sin() * e.cos(), e.sin(), a.cos() * e.cos()) * crate::front::DISTANCE;
+    Camera { position: p.to_array(), target: [0.0; 3], up: [0.0, 1.0, 0.0], fov_y_deg: crate::front::FOV_Y_DEG, width: size, height: size }
+}
+
+/// Lambert shading of `mesh` seen by `cam`: the interpolated vertex normal
+/// against a light from the viewer's upper left (two-sided, so an
+/// inside-out face is lit as well), ambient 0.25; per-vertex `colours`
+/// (linear 0..1) interpolated, or [`CLAY`]; background [`BACKGROUND`].
+pub fn shade(mesh: &Mesh, cam: &Camera, colours: Option<&[[f64; 3]]>) -> Rgb {
+    let frags = fragments(mesh, cam);
+    let normals = mesh.vertex_normals();
+    let f = cam.frame();
+    // Light in the world: from the eye, a little up and to the left.
+    let light = (-f.forward + 0.5 * f.up - 0.4 * f.right).normalize();
+    let mut img = Rgb::new(frags.width, frags.height, BACKGROUND);
+    for pix in 0..frags.width * frags.height {
+        let face = frags.face[pix];
+        if face == Fragments::<f64>::NONE {
+            continue;
+        }
+        let idx = mesh.faces[face as usize];
+        let b = &frags.bary[pix * 3..pix * 3 + 3];
+        let mut n = DVec3::ZERO;
+        let mut col = [0.0; 3];
+        for k in 0..3 {
+            let v = idx[k] as usize;
+            n += b[k] * normals[v];
+            let c = colours.map(|c| c[v]).unwrap_or(CLAY);
+            for d in 0..3 {
+                col[d] += b[k] * c[d];
+            }
+        }
+        let n = n.normalize_or_zero();
+        let lit = 0.25 + 0.75 * n.dot(light).abs();
+        let px = col.map(|c| (255.0 * (c * lit).clamp(0.0, 1.0)).round() as u8);
+        img.set(pix % frags.width, pix / frags.width, px);
+    }
+    img
+}
+
+/// A perceptually ordered colour map (viridis-like, 5 stops) at `t` in [0, 1].
+pub fn colour_map(t: f64) -> [f64; 3] {
+    const STOPS: [[f64; 3]; 5] = [
+        [0.267, 0.005, 0.329],
+        [0.230, 0.322, 0.546],
+        [0.128, 0.567, 0.551],
+        [0.369, 0.789, 0.383],
+        [0.993, 0.906, 0.144],
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 1.0 };
+    let s = t * (STOPS.len() - 1) as f64;
+    let i = (s.floor() as usize).min(STOPS.len() - 2);
+    let w = s - i as f64;
+    [0, 1, 2].map(|d| STOPS[i][d] * (1.0 - w) + STOPS[i + 1][d] * w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sphere(r: f64) -> Mesh {
+        let mut m = rdsr_data::icosphere::icosphere(4);
+        for p in &mut m.positions {
+            *p *= r;
+        }
+        m
+    }
+
+    #[test]
+    fn depth_of_a_sphere() {
+        let cam = crate::front::camera();
+        let d = depth_map(&sphere(0.5), &cam);
+        let c = 64 * 128 + 64;
+        assert!(d.mask[c] && !d.mask[0]);
+        // Near the centre the depth is 3 - 0.5 (the icosphere's facets are a little inside).
+        assert!((d.depth[c] - 2.5).abs() < 2e-3, "{}", d.depth[c]);
+        // The z-buffer's mask and the raster silhouette agree up to edge pixels.
+        let [s] = silhouettes(&sphere(0.5), &[cam]);
+        let diff = s.iter().zip(&d.mask).filter(|(a, b)| a != b).count();
+        assert!(diff <= 4, "{diff}");
+    }
+
+    #[test]
+    fn shading_and_colours() {
+        let img = shade(&sphere(0.5), &orbit_camera(30.0, 20.0, 64), None);
+        assert_eq!((img.width, img.height, img.data.len()), (64, 64, 64 * 64 * 3));
+        assert_eq!(img.get(0, 0), BACKGROUND);
+        assert_ne!(img.get(32, 32), BACKGROUND);
+        assert_eq!(colour_map(0.0), [0.267, 0.005, 0.329]);
+        assert_eq!(colour_map(2.0), colour_map(1.0));
+    }
+}
