@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod data;
+pub mod hostop;
 pub mod loss;
 pub mod metrics;
 pub mod plot;
