@@ -17,6 +17,34 @@ pub struct Cli {
 pub enum Command {
     /// SR-Net: normal map -> sketch + silhouette. Without a subcommand, trains.
     Sr(SrCommand),
+    /// Fits the template icosphere to one sample's six silhouettes through the
+    /// soft renderer; writes fit.obj, fit.csv and fit.png into --out.
+    Fit(FitArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct FitArgs {
+    /// The shard folder (holds manifest.json).
+    #[arg(long)]
+    pub shards: PathBuf,
+    /// The sample key, e.g. fourleg-0381_l0_v13.
+    #[arg(long)]
+    pub key: String,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 300)]
+    pub steps: usize,
+    /// Adam's learning rate on the vertex offsets.
+    #[arg(long, default_value_t = 0.01)]
+    pub lr: f64,
+    /// Soft silhouette sharpness sigma (NDC units squared).
+    #[arg(long, default_value_t = 1e-4)]
+    pub sigma: f64,
+    #[arg(long, value_enum, default_value_t = Backend::Flex)]
+    pub backend: Backend,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Args, Debug)]
@@ -111,6 +139,26 @@ pub enum SrAction {
 /// Runs the command line; returns the exit code.
 pub fn main_with(cli: Cli) -> Result<i32> {
     match cli.command {
+        Command::Fit(a) => {
+            let mut o = crate::fit::FitOptions::new(a.shards, a.key, a.out);
+            o.steps = a.steps;
+            o.learning_rate = a.lr;
+            o.soft.sigma = a.sigma;
+            o.backend = a.backend;
+            o.quiet = a.quiet;
+            let s = crate::fit::fit(&o)?;
+            println!(
+                "fit {}: {} steps, six-view IoU {:.3} -> {:.3}, loss {:.4}, {:.1} ms per step (median) -> {}",
+                o.key,
+                s.steps,
+                s.first_iou,
+                s.final_iou,
+                s.final_loss,
+                s.median_step_ms,
+                o.out.display()
+            );
+            Ok(0)
+        }
         Command::Sr(SrCommand { action: Some(action), .. }) => match action {
             SrAction::Predict { run, normal, out, silhouette, binary, backend } => {
                 crate::predict::predict(&run, &normal, &out, silhouette.as_deref(), binary, backend)?;

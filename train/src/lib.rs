@@ -2,7 +2,9 @@
 //! streaming the WebDataset shards of a split ([`data`]), SR-Net
 //! ([`unet`]), its loss with the frozen VGG16 perceptual term ([`vgg`],
 //! [`loss`], Eq. 1-4), validation metrics, checkpoints and the
-//! `rdsr-train sr` trainer ([`trainer`]).
+//! `rdsr-train sr` trainer ([`trainer`]); the differentiable renderer as
+//! Burn ops ([`render`], over [`hostop`]), the template sphere
+//! ([`template`]) and `rdsr-train fit` ([`fit`]).
 
 pub mod backend;
 pub mod batch;
@@ -11,13 +13,16 @@ pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod data;
+pub mod fit;
 pub mod hostop;
 pub mod loss;
 pub mod metrics;
 pub mod plot;
 pub mod predict;
+pub mod render;
 pub mod report;
 pub mod rng;
+pub mod template;
 pub mod trainer;
 pub mod unet;
 pub mod vgg;

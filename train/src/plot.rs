@@ -137,7 +137,13 @@ pub fn loss_plot(title: &str, steps: &[(f64, f64)], train: &[(f64, f64)], val: &
     cv.text(LEFT, 10, title, AXIS);
     cv.text(W / 2 - 20, H - 14, "step", AXIS);
     let mut x = LEFT + 10;
-    for (name, c) in [("train loss (step)", STEP), ("train (epoch mean)", TRAIN), ("val loss", VAL)] {
+    // A legend entry for each curve drawn.
+    let named = [
+        ("train loss (step)", STEP, steps.len()),
+        ("train (epoch mean)", TRAIN, train.len()),
+        ("val loss", VAL, val.len()),
+    ];
+    for (name, c, _) in named.into_iter().filter(|e| e.2 > 0) {
         for d in 0..3 {
             cv.line((x as i64, (TOP - 12 + d) as i64), ((x + 14) as i64, (TOP - 12 + d) as i64), c);
         }
@@ -171,4 +177,59 @@ mod tests {
         let (rgb, _, _) = loss_plot("empty", &[], &[], &[(0.0, 0.0)]);
         assert!(rgb.chunks(3).any(|p| p == AXIS));
     }
+}
+
+/// `rdsr-train fit`'s picture (PNG): the six target silhouettes, the six
+/// fitted soft silhouettes (grey levels), their difference of the hard
+/// silhouettes (green both, red fitted only, blue target only), and the
+/// loss curve with the IoU in its title. `rows` are `(step, loss, iou)`.
+pub fn fit_sheet(
+    key: &str,
+    target: &[f32],
+    fitted: &[f32],
+    (w, h): (usize, usize),
+    rows: &[(usize, f64, f64)],
+) -> Vec<u8> {
+    let label = 14;
+    let sheet_w = (6 * w).max(W);
+    let sheet_h = 3 * (label + h) + H;
+    let mut rgb = vec![255u8; 3 * sheet_w * sheet_h];
+    let names =
+        ["targets (shard sil0..5)", "fitted soft silhouettes", "hard: green both / red fit only / blue target only"];
+    for (r, name) in names.iter().enumerate() {
+        let y0 = r * (label + h);
+        draw_text(&mut rgb, sheet_w, 4, y0 + 3, name, AXIS, 1, sheet_w - 4);
+        for k in 0..6 {
+            for y in 0..h {
+                for x in 0..w {
+                    let i = k * w * h + y * w + x;
+                    let (t, f) = (target[i], fitted[i]);
+                    let c = match r {
+                        0 => [(t * 255.0) as u8; 3],
+                        1 => [(f.clamp(0.0, 1.0) * 255.0) as u8; 3],
+                        _ => match (f >= 0.5, t > 0.5) {
+                            (true, true) => [40, 170, 60],
+                            (true, false) => [220, 40, 30],
+                            (false, true) => [40, 80, 220],
+                            (false, false) => [0, 0, 0],
+                        },
+                    };
+                    let p = 3 * ((y0 + label + y) * sheet_w + k * w + x);
+                    rgb[p..p + 3].copy_from_slice(&c);
+                }
+            }
+        }
+    }
+    let steps: Vec<(f64, f64)> = rows.iter().map(|&(s, l, _)| (s.max(1) as f64, l)).collect();
+    let last = rows.last().map(|r| r.2).unwrap_or(0.0);
+    let title =
+        format!("fit {key}: loss per step. six-view IoU {:.3} to {last:.3}", rows.first().map(|r| r.2).unwrap_or(0.0));
+    let (plot, pw, ph) = loss_plot(&title, &steps, &[], &[]);
+    let y0 = 3 * (label + h);
+    for y in 0..ph as usize {
+        let src = &plot[3 * y * pw as usize..3 * (y + 1) * pw as usize];
+        let dst = 3 * ((y0 + y) * sheet_w);
+        rgb[dst..dst + src.len()].copy_from_slice(src);
+    }
+    rdsr_formats::png::encode_rgb8(&rgb, sheet_w as u32, sheet_h as u32)
 }
