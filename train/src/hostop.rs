@@ -37,10 +37,10 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, NodeGuard, Ops, OpsKind};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{
-    Autodiff, Backend, BackendTensor, Dispatch, DispatchAutodiffContext, DispatchTensor,
-    DispatchTensorKind, ExtensionType, FloatDType, TensorMetadata, backend_extension,
+    backend_extension, Autodiff, Backend, BackendTensor, Dispatch, DispatchAutodiffContext, DispatchTensor,
+    DispatchTensorKind, ExtensionType, FloatDType, TensorMetadata,
 };
-use burn::tensor::{Tensor, TensorData, read_sync};
+use burn::tensor::{read_sync, Tensor, TensorData};
 
 /// A dense f32 tensor on the host: row-major `data` of `shape`.
 #[derive(Debug, Clone, PartialEq)]
@@ -174,11 +174,7 @@ impl HostOutputs {
 /// inputs are constants. Without autodiff only `forward` runs.
 pub fn apply<Op: HostOp>(op: Op, inputs: Vec<HostInput>) -> HostOutputs {
     assert!(!inputs.is_empty(), "a host op needs at least one input tensor");
-    assert!(
-        inputs.len() <= MAX_INPUTS,
-        "a host op takes at most {MAX_INPUTS} inputs, got {}",
-        inputs.len()
-    );
+    assert!(inputs.len() <= MAX_INPUTS, "a host op takes at most {MAX_INPUTS} inputs, got {}", inputs.len());
     let erased = Arc::new(Erased { op, shapes: Mutex::new(None) });
     let dyn_op: Arc<dyn ErasedHostOp> = erased.clone();
     let tensors = inputs.into_iter().map(|input| input.0).collect();
@@ -282,10 +278,7 @@ impl<B: Backend> ExtensionType<B> for HostInputs<B> {
     }
 
     fn autodiff_context(target: &Self::Target) -> DispatchAutodiffContext {
-        target
-            .tensors
-            .iter()
-            .fold(DispatchAutodiffContext::Disabled, |ctx, t| ctx.merge(t.autodiff))
+        target.tensors.iter().fold(DispatchAutodiffContext::Disabled, |ctx, t| ctx.merge(t.autodiff))
     }
 }
 
@@ -311,8 +304,7 @@ impl HostOpBackend for burn::backend::Cube {
 
 impl<B: Backend, C: CheckpointStrategy> HostOpBackend for Autodiff<B, C> {
     fn host_op(inputs: HostInputs<Self>, op: DynOp) -> FloatTensor<Self> {
-        let (primitives, guards): (Vec<_>, Vec<_>) =
-            inputs.tensors.into_iter().map(|t| t.into_parts()).unzip();
+        let (primitives, guards): (Vec<_>, Vec<_>) = inputs.tensors.into_iter().map(|t| t.into_parts()).unzip();
         macro_rules! arity {
             ($($n:literal)*) => {
                 match guards.len() {
@@ -334,9 +326,7 @@ fn track<B: Backend, C: CheckpointStrategy, const N: usize>(
 ) -> FloatTensor<Autodiff<B, C>> {
     let guards: [NodeGuard; N] = guards.try_into().expect("host op arity");
     // Compute bound: never recomputed by checkpointing, the state is kept.
-    let prep = <HostBackward as Backward<B, N>>::prepare::<C>(HostBackward, guards)
-        .compute_bound()
-        .stateful();
+    let prep = <HostBackward as Backward<B, N>>::prepare::<C>(HostBackward, guards).compute_bound().stateful();
     let fwd = forward::<B>(&primitives, &*op);
     match prep {
         OpsKind::Tracked(prep) => {
@@ -392,14 +382,13 @@ fn to_host<B: Backend>(tensor: FloatTensor<B>) -> HostTensor {
     HostTensor { shape, data }
 }
 
-fn from_host<B: Backend>(
-    data: Vec<f32>,
-    shape: Vec<usize>,
-    device: &B::Device,
-    dtype: FloatDType,
-) -> FloatTensor<B> {
+fn from_host<B: Backend>(data: Vec<f32>, shape: Vec<usize>, device: &B::Device, dtype: FloatDType) -> FloatTensor<B> {
     let tensor = B::float_from_data(TensorData::new(data, shape), device);
-    if dtype == FloatDType::F32 { tensor } else { B::float_cast(tensor, dtype) }
+    if dtype == FloatDType::F32 {
+        tensor
+    } else {
+        B::float_cast(tensor, dtype)
+    }
 }
 
 /// What the backward step keeps: the op, its state and the host copies of
@@ -444,8 +433,7 @@ impl<B: Backend, const N: usize> Backward<B, N> for HostBackward {
             })
             .collect();
         let needs_grad: Vec<bool> = ops.parents.iter().map(Option::is_some).collect();
-        let grad_inputs =
-            state.op.backward(&*state.saved, &state.inputs, &grad_outputs, &needs_grad);
+        let grad_inputs = state.op.backward(&*state.saved, &state.inputs, &grad_outputs, &needs_grad);
         assert_eq!(
             grad_inputs.len(),
             N,
