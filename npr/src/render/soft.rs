@@ -235,15 +235,48 @@ struct Image<T> {
     skipped: Skipped,
 }
 
-/// Camera values in the working precision.
+/// A [`SoftCamera`] in the working precision, shared by both kernels.
 #[derive(Clone, Copy)]
-struct Cam<T> {
-    r: [[T; 3]; 3],
-    t: [T; 3],
-    fx: T,
-    fy: T,
-    cx: T,
-    cy: T,
+pub(super) struct Cam<T> {
+    pub(super) r: [[T; 3]; 3],
+    pub(super) t: [T; 3],
+    pub(super) fx: T,
+    pub(super) fy: T,
+    pub(super) cx: T,
+    pub(super) cy: T,
+}
+
+impl<T: Float> Cam<T> {
+    /// Checks the camera (finite values, non-zero focal lengths and size); `index` names it in the error.
+    pub(super) fn new(k: &SoftCamera, index: usize) -> Result<Self, SoftError> {
+        let vals = k.rotation.iter().flatten().chain(&k.translation).chain([&k.fx, &k.fy, &k.cx, &k.cy]);
+        if vals.into_iter().any(|v| !v.is_finite()) || k.fx == 0.0 || k.fy == 0.0 || k.width == 0 || k.height == 0 {
+            return Err(SoftError::BadCamera(index));
+        }
+        Ok(Self {
+            r: k.rotation.map(|r| r.map(c)),
+            t: k.translation.map(c),
+            fx: c(k.fx),
+            fy: c(k.fy),
+            cx: c(k.cx),
+            cy: c(k.cy),
+        })
+    }
+
+    /// Mesh-frame vertices (flat xyz) to camera space: `R v + t`.
+    pub(super) fn to_camera(&self, verts: &[T]) -> Vec<[T; 3]> {
+        verts
+            .chunks_exact(3)
+            .map(|v| [0, 1, 2].map(|r| self.r[r][0] * v[0] + self.r[r][1] * v[1] + self.r[r][2] * v[2] + self.t[r]))
+            .collect()
+    }
+
+    /// Camera-space gradients back to the mesh frame: `R^T g`, flat.
+    pub(super) fn to_mesh(&self, g: &[[T; 3]]) -> Vec<T> {
+        g.iter()
+            .flat_map(|g| [0, 1, 2].map(|d| self.r[0][d] * g[0] + self.r[1][d] * g[1] + self.r[2][d] * g[2]))
+            .collect()
+    }
 }
 
 /// The forward result, kept for [`backward`].
@@ -327,6 +360,21 @@ fn row_transmission<T: Real, const N: usize>(poly: &Poly<T>, xs: &[T; LANES], y:
     out
 }
 
+/// Edge `k` of `poly` at pixel (x, y): the outward line distance `l`, and
+/// for the closest point `a + t (b - a)` of the segment, `t`, the offset
+/// `p - closest` and its squared length.
+#[inline(always)]
+fn edge_at<T: Real>(poly: &Poly<T>, k: usize, x: T, y: T) -> (T, T, T, T, T) {
+    let l = poly.line[k];
+    let lk = l[0] * x + l[1] * y + l[2];
+    let a = poly.pts[k];
+    let [ex, ey, inv] = poly.edge[k];
+    let (ax, ay) = (x - a[0], y - a[1]);
+    let t = ((ax * ex + ay * ey) * inv).max(T::zero()).min(T::one());
+    let (rx, ry) = (ax - t * ex, ay - t * ey);
+    (lk, t, rx, ry, rx * rx + ry * ry)
+}
+
 /// At pixel (x, y): the squared distance to the nearest edge line (exact
 /// inside a convex polygon), the squared distance to the boundary over the
 /// edges that face the pixel (exact outside), and whether it is inside.
@@ -335,32 +383,11 @@ fn lane_distances<T: Real, const N: usize>(poly: &Poly<T>, x: T, y: T) -> (T, T,
     let mut lmax = T::neg_infinity();
     let mut d2_out = T::infinity();
     for k in 0..N {
-        let l = poly.line[k];
-        let lk = l[0] * x + l[1] * y + l[2];
+        let (lk, _, _, _, d2) = edge_at(poly, k, x, y);
         lmax = lmax.max(lk);
-        let a = poly.pts[k];
-        let [ex, ey, inv] = poly.edge[k];
-        let (ax, ay) = (x - a[0], y - a[1]);
-        let t = ((ax * ex + ay * ey) * inv).max(T::zero()).min(T::one());
-        let (rx, ry) = (ax - t * ex, ay - t * ey);
-        let d2 = rx * rx + ry * ry;
         d2_out = if lk > T::zero() { d2_out.min(d2) } else { d2_out };
     }
     (lmax * lmax, d2_out, lmax <= T::zero())
-}
-
-/// Mesh-frame vertices to camera space.
-fn to_camera<T: Float>(verts: &[T], cam: &Cam<T>) -> Vec<[T; 3]> {
-    verts
-        .chunks_exact(3)
-        .map(|v| {
-            let mut o = [T::zero(); 3];
-            for (r, o) in o.iter_mut().enumerate() {
-                *o = cam.r[r][0] * v[0] + cam.r[r][1] * v[1] + cam.r[r][2] * v[2] + cam.t[r];
-            }
-            o
-        })
-        .collect()
 }
 
 #[inline]
@@ -491,21 +518,7 @@ fn cams<T: Float>(cameras: &[SoftCamera]) -> Result<(Vec<Cam<T>>, usize, usize),
     if w == 0 || h == 0 || cameras.iter().any(|k| k.width != w || k.height != h) {
         return Err(SoftError::Cameras);
     }
-    let mut out = Vec::with_capacity(cameras.len());
-    for (i, k) in cameras.iter().enumerate() {
-        let vals = k.rotation.iter().flatten().chain(&k.translation).chain([&k.fx, &k.fy, &k.cx, &k.cy]);
-        if vals.into_iter().any(|v| !v.is_finite()) || k.fx == 0.0 || k.fy == 0.0 {
-            return Err(SoftError::BadCamera(i));
-        }
-        out.push(Cam {
-            r: k.rotation.map(|r| r.map(c)),
-            t: k.translation.map(c),
-            fx: c(k.fx),
-            fy: c(k.fy),
-            cx: c(k.cx),
-            cy: c(k.cy),
-        });
-    }
+    let out = cameras.iter().enumerate().map(|(i, k)| Cam::new(k, i)).collect::<Result<Vec<_>, _>>()?;
     Ok((out, w, h))
 }
 
@@ -601,6 +614,7 @@ fn row_gradient<T: Real, const N: usize>(
         // Nearest edge over all edges (inside) and over the edges facing the pixel (outside).
         let (mut din, mut kin, mut dout, mut kout) = (T::infinity(), 0usize, T::infinity(), 0usize);
         let mut seg = [[T::zero(); 3]; 4];
+        // edge_at written out: through the helper LLVM stops vectorising this loop (3x slower).
         for k in 0..N {
             let l = poly.line[k];
             let lk = l[0] * x + l[1] * y + l[2];
@@ -753,7 +767,7 @@ pub fn forward<T: Real>(
         .map(|m| {
             let (b, k) = (m / nk, m % nk);
             let verts = &mesh.vertices[b * nv * 3..(b + 1) * nv * 3];
-            prepare(to_camera(verts, &cams[k]), mesh.faces, &cams[k], cfg, w, h)
+            prepare(cams[k].to_camera(verts), mesh.faces, &cams[k], cfg, w, h)
         })
         .collect();
     let t = cfg.tile;
@@ -884,14 +898,7 @@ pub fn backward<T: Real>(
                     }
                 }
             }
-            // Camera space to the mesh frame: g_v = R^T g_c.
-            let mut out = vec![T::zero(); nv * 3];
-            for (i, g) in gcam.iter().enumerate() {
-                for d in 0..3 {
-                    out[i * 3 + d] = cam.r[0][d] * g[0] + cam.r[1][d] * g[1] + cam.r[2][d] * g[2];
-                }
-            }
-            out
+            cam.to_mesh(&gcam)
         })
         .collect();
     let mut grad = vec![T::zero(); state.batch * nv * 3];

@@ -10,7 +10,7 @@
 //! `lambda_i = a_i / sum(a)` (signed volumes with the eye: exact in 3D, so
 //! perspective-correct by construction).
 
-use super::soft::{MeshBatch, SoftCamera, SoftError};
+use super::soft::{Cam, MeshBatch, SoftCamera, SoftError};
 use num_traits::Float;
 use rayon::prelude::*;
 
@@ -49,37 +49,6 @@ fn c<T: Float>(x: f64) -> T {
     T::from(x).unwrap()
 }
 
-struct Cam<T> {
-    r: [[T; 3]; 3],
-    t: [T; 3],
-    fx: T,
-    fy: T,
-    cx: T,
-    cy: T,
-}
-
-fn cam<T: Float>(k: &SoftCamera) -> Result<Cam<T>, SoftError> {
-    let vals = k.rotation.iter().flatten().chain(&k.translation).chain([&k.fx, &k.fy, &k.cx, &k.cy]);
-    if vals.into_iter().any(|v| !v.is_finite()) || k.fx == 0.0 || k.fy == 0.0 || k.width == 0 || k.height == 0 {
-        return Err(SoftError::BadCamera(0));
-    }
-    Ok(Cam {
-        r: k.rotation.map(|r| r.map(c)),
-        t: k.translation.map(c),
-        fx: c(k.fx),
-        fy: c(k.fy),
-        cx: c(k.cx),
-        cy: c(k.cy),
-    })
-}
-
-fn camera_space<T: Float>(verts: &[T], k: &Cam<T>) -> Vec<[T; 3]> {
-    verts
-        .chunks_exact(3)
-        .map(|v| [0, 1, 2].map(|r| k.r[r][0] * v[0] + k.r[r][1] * v[1] + k.r[r][2] * v[2] + k.t[r]))
-        .collect()
-}
-
 /// The camera-space direction of the ray through pixel centre (column x, row y).
 #[inline]
 fn ray<T: Float>(k: &Cam<T>, x: usize, y: usize) -> [T; 3] {
@@ -114,7 +83,7 @@ pub fn barycentrics<T: Float + Send + Sync>(
     face: &[u32],
 ) -> Result<Vec<T>, SoftError> {
     let nv = mesh.checked_vertex_count()?;
-    let k = cam::<T>(camera)?;
+    let k = Cam::<T>::new(camera, 0)?;
     let (w, h) = (camera.width, camera.height);
     if face.len() != mesh.batch * w * h {
         return Err(SoftError::GradShape { got: face.len(), expected: mesh.batch * w * h });
@@ -122,7 +91,7 @@ pub fn barycentrics<T: Float + Send + Sync>(
     let per: Vec<Vec<T>> = (0..mesh.batch)
         .into_par_iter()
         .map(|b| {
-            let cv = camera_space(&mesh.vertices[b * nv * 3..(b + 1) * nv * 3], &k);
+            let cv = k.to_camera(&mesh.vertices[b * nv * 3..(b + 1) * nv * 3]);
             let mut out = vec![T::zero(); w * h * 3];
             for pix in 0..w * h {
                 let f = face[b * w * h + pix];
@@ -153,13 +122,13 @@ pub fn rasterize<T: Float + Send + Sync>(
     near: f64,
 ) -> Result<Fragments<T>, SoftError> {
     let nv = mesh.checked_vertex_count()?;
-    let k = cam::<T>(camera)?;
+    let k = Cam::<T>::new(camera, 0)?;
     let (w, h) = (camera.width, camera.height);
     let near_t: T = c(near);
     let per: Vec<(Vec<u32>, Vec<T>, Vec<T>, usize)> = (0..mesh.batch)
         .into_par_iter()
         .map(|b| {
-            let cv = camera_space(&mesh.vertices[b * nv * 3..(b + 1) * nv * 3], &k);
+            let cv = k.to_camera(&mesh.vertices[b * nv * 3..(b + 1) * nv * 3]);
             let mut face = vec![u32::MAX; w * h];
             let mut zbuf = vec![T::infinity(); w * h];
             let mut bary = vec![T::zero(); w * h * 3];
@@ -235,7 +204,7 @@ pub fn bary_backward<T: Float + Send + Sync>(
     grad_bary: &[T],
 ) -> Result<Vec<T>, SoftError> {
     let nv = mesh.checked_vertex_count()?;
-    let k = cam::<T>(camera)?;
+    let k = Cam::<T>::new(camera, 0)?;
     let (w, h) = (camera.width, camera.height);
     if face.len() != mesh.batch * w * h || grad_bary.len() != face.len() * 3 {
         return Err(SoftError::GradShape { got: grad_bary.len(), expected: mesh.batch * w * h * 3 });
@@ -243,7 +212,7 @@ pub fn bary_backward<T: Float + Send + Sync>(
     let per: Vec<Vec<T>> = (0..mesh.batch)
         .into_par_iter()
         .map(|b| {
-            let cv = camera_space(&mesh.vertices[b * nv * 3..(b + 1) * nv * 3], &k);
+            let cv = k.to_camera(&mesh.vertices[b * nv * 3..(b + 1) * nv * 3]);
             let mut g = vec![[T::zero(); 3]; nv];
             for pix in 0..w * h {
                 let f = face[b * w * h + pix];
@@ -282,14 +251,7 @@ pub fn bary_backward<T: Float + Send + Sync>(
                     }
                 }
             }
-            // Camera space to the mesh frame: R^T.
-            let mut out = vec![T::zero(); nv * 3];
-            for (i, gi) in g.iter().enumerate() {
-                for d in 0..3 {
-                    out[i * 3 + d] = k.r[0][d] * gi[0] + k.r[1][d] * gi[1] + k.r[2][d] * gi[2];
-                }
-            }
-            out
+            k.to_mesh(&g)
         })
         .collect();
     Ok(per.concat())
