@@ -40,6 +40,9 @@ pub struct FitArgs {
     /// Soft silhouette sharpness sigma (NDC units squared).
     #[arg(long, default_value_t = 1e-4)]
     pub sigma: f64,
+    /// Support cut of the soft silhouettes: a face counts where D >= eps.
+    #[arg(long, default_value_t = 1e-4)]
+    pub eps: f64,
     #[arg(long, value_enum, default_value_t = Backend::Flex)]
     pub backend: Backend,
     /// No progress bar.
@@ -144,6 +147,7 @@ pub fn main_with(cli: Cli) -> Result<i32> {
             o.steps = a.steps;
             o.learning_rate = a.lr;
             o.soft.sigma = a.sigma;
+            o.soft.eps = a.eps;
             o.backend = a.backend;
             o.quiet = a.quiet;
             let s = crate::fit::fit(&o)?;

@@ -59,6 +59,10 @@ impl Renderer {
         if views.is_empty() || views.iter().any(|c| (c.width, c.height) != (views[0].width, views[0].height)) {
             bail!("the silhouette cameras must share one image size");
         }
+        cfg.validate()?;
+        for (i, c) in views.iter().chain([front]).enumerate() {
+            c.validate().map_err(|e| anyhow::anyhow!("camera {i}: {e}"))?;
+        }
         let corner = |k: usize| {
             let idx: Vec<i64> = faces.iter().map(|f| f[k] as i64).collect();
             Tensor::<1, Int>::from_data(TensorData::new(idx, [faces.len()]), device)

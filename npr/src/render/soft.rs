@@ -53,7 +53,8 @@ impl SoftConfig {
         (self.sigma * self.cut()).sqrt() * min_side as f64 / 2.0
     }
 
-    fn validate(&self) -> Result<(), SoftError> {
+    /// Checks the values: sigma > 0, 0 < eps < 0.5, near > 0, tile > 0.
+    pub fn validate(&self) -> Result<(), SoftError> {
         let ok = self.sigma.is_finite()
             && self.sigma > 0.0
             && self.eps > 0.0
