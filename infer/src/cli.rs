@@ -39,7 +39,8 @@ pub struct InferArgs {
     pub mask: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = MeshFormat::Obj)]
     pub format: MeshFormat,
-    /// Preview PNG (not built yet: refused).
+    /// Also write `<stem>.preview.png`: the input, the cleaned sketch with its
+    /// silhouette, the mesh shaded from four views (and SR-Net's panel, which needs --model).
     #[arg(long)]
     pub preview: bool,
     /// Object extent in pixels at 128x128 (default: the example data's median mask extent).
@@ -80,6 +81,20 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, icfg: &Inflat
     let stem = sketch.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sketch".into());
     let out = args.out.join(format!("{stem}.{}", args.format.extension()));
     write_mesh(&out, &inflated.mesh, &inflated.normals, args.format)?;
+    if args.preview {
+        let input =
+            image::open(sketch).with_context(|| format!("{}: reading it again for the preview", sketch.display()))?;
+        let footer = format!(
+            "{} to {} ({}: {} vertices {} faces)",
+            sketch.display(),
+            out.display(),
+            "inflate",
+            inflated.mesh.positions.len(),
+            inflated.mesh.faces.len()
+        );
+        let png = crate::preview::preview(&input, &prepared, &inflated.mesh, &footer).png();
+        rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.preview.png")), &png)?;
+    }
     if args.save_input {
         let png = |img: &image::GrayImage| rdsr_formats::png::encode_l8(img.as_raw(), img.width(), img.height());
         rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.sketch.png")), &png(&prepared.sketch))?;
@@ -103,9 +118,6 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
             args.model.as_ref().map(|m| format!(", so {} cannot be used", m.display())).unwrap_or_default()
         ),
         Method::Inflate => {}
-    }
-    if args.preview {
-        bail!("--preview is not built yet (it needs the mesh renderer and SR-Net); run without it");
     }
     if args.model.is_some() {
         bail!("--model is only used with --method sdnet");

@@ -1,16 +1,15 @@
 //! Exact closest points on a triangle mesh: an obvhs `Bvh2` over the faces
-//! (single-precision boxes, padded) searched nearest-first, and the
+//! (single-precision boxes, padded) searched depth first, and the
 //! double-precision closest point on each candidate triangle (Ericson,
 //! "Real-Time Collision Detection", 5.1.5). obvhs has ray and box queries
-//! but no nearest-point query, so the descent is ours.
+//! but no nearest-point query, so the descent (depth first, nearer child
+//! first, pruned by box distance) is ours.
 
 use glam::{DVec3, Vec3A};
 use obvhs::bvh2::Bvh2;
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use rdsr_formats::Mesh;
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 /// The closest point of a mesh to a query point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,34 +25,13 @@ pub struct Closest {
 pub struct ClosestPoints<'a> {
     mesh: &'a Mesh,
     bvh: Bvh2,
-    /// Box padding that covers the rounding of corners to f32.
-    pad: f32,
+    /// Each node's box, padded by enough to cover the rounding of the
+    /// corners to f32, in f64 (lower and upper corner).
+    boxes: Vec<[DVec3; 2]>,
 }
 
 fn v3(p: DVec3) -> Vec3A {
     Vec3A::new(p.x as f32, p.y as f32, p.z as f32)
-}
-
-struct Entry {
-    d2: f64,
-    node: u32,
-}
-impl PartialEq for Entry {
-    fn eq(&self, o: &Self) -> bool {
-        self.d2 == o.d2
-    }
-}
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Entry {
-    // Min-heap on distance.
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.d2.total_cmp(&self.d2)
-    }
 }
 
 impl<'a> ClosestPoints<'a> {
@@ -65,16 +43,22 @@ impl<'a> ClosestPoints<'a> {
             })
             .collect();
         let bvh =
-            obvhs::bvh2::builder::build_bvh2_from_tris(&tris, BvhBuildParams::fastest_build(), &mut Default::default());
+            obvhs::bvh2::builder::build_bvh2_from_tris(&tris, BvhBuildParams::medium_build(), &mut Default::default());
         let (lo, hi) = mesh.bounds();
         let pad = (1e-6 * (hi - lo).max_element().max(lo.abs().max_element()).max(hi.abs().max_element())) as f32;
-        Self { mesh, bvh, pad }
+        let boxes = bvh
+            .nodes
+            .iter()
+            .map(|n| {
+                let b = n.aabb();
+                [(b.min - Vec3A::splat(pad)).as_dvec3(), (b.max + Vec3A::splat(pad)).as_dvec3()]
+            })
+            .collect();
+        Self { mesh, bvh, boxes }
     }
 
     fn box_d2(&self, node: u32, p: DVec3) -> f64 {
-        let b = self.bvh.nodes[node as usize].aabb();
-        let lo = (b.min - Vec3A::splat(self.pad)).as_dvec3();
-        let hi = (b.max + Vec3A::splat(self.pad)).as_dvec3();
+        let [lo, hi] = self.boxes[node as usize];
         let d = (lo - p).max(DVec3::ZERO).max(p - hi);
         d.length_squared()
     }
@@ -87,11 +71,14 @@ impl<'a> ClosestPoints<'a> {
         }
         let mut best: Option<Closest> = None;
         let mut best_d2 = f64::INFINITY;
-        let mut heap = BinaryHeap::new();
-        heap.push(Entry { d2: self.box_d2(0, p), node: 0 });
-        while let Some(Entry { d2, node }) = heap.pop() {
+        // Depth first, the nearer child first; a node is opened only while
+        // its box is not farther than the best so far (ties included, so the
+        // tie rule sees every face at the best distance).
+        let mut stack: Vec<(f64, u32)> = Vec::with_capacity(64);
+        stack.push((self.box_d2(0, p), 0));
+        while let Some((d2, node)) = stack.pop() {
             if d2 > best_d2 {
-                break;
+                continue;
             }
             let n = &self.bvh.nodes[node as usize];
             if n.is_leaf() {
@@ -107,11 +94,15 @@ impl<'a> ClosestPoints<'a> {
                     }
                 }
             } else {
-                for child in [n.first_index, n.first_index + 1] {
-                    let cd = self.box_d2(child, p);
-                    if cd <= best_d2 {
-                        heap.push(Entry { d2: cd, node: child });
-                    }
+                let (l, r) = (n.first_index, n.first_index + 1);
+                let (dl, dr) = (self.box_d2(l, p), self.box_d2(r, p));
+                // Push the farther first so the nearer is opened next.
+                let (near, far) = if dl <= dr { ((dl, l), (dr, r)) } else { ((dr, r), (dl, l)) };
+                if far.0 <= best_d2 {
+                    stack.push(far);
+                }
+                if near.0 <= best_d2 {
+                    stack.push(near);
                 }
             }
         }

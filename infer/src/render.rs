@@ -100,7 +100,14 @@ pub const CLAY: [f64; 3] = [0.78, 0.76, 0.72];
 pub fn orbit_camera(az: f64, el: f64, size: u32) -> Camera {
     let (a, e) = (az.to_radians(), el.to_radians());
     let p = DVec3::new(a.sin() * e.cos(), e.sin(), a.cos() * e.cos()) * crate::front::DISTANCE;
-    Camera { position: p.to_array(), target: [0.0; 3], up: [0.0, 1.0, 0.0], fov_y_deg: crate::front::FOV_Y_DEG, width: size, height: size }
+    Camera {
+        position: p.to_array(),
+        target: [0.0; 3],
+        up: [0.0, 1.0, 0.0],
+        fov_y_deg: crate::front::FOV_Y_DEG,
+        width: size,
+        height: size,
+    }
 }
 
 /// Lambert shading of `mesh` seen by `cam`: the interpolated vertex normal

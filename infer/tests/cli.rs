@@ -1,6 +1,7 @@
 //! `rdsr-infer` and `rdsr-eval` as a user runs them: meshes with normals
 //! for the good sketches, a message naming each bad one, exit 1 at the
-//! end; `--method sdnet` refused with a clear message; time per sketch.
+//! end; `--method sdnet` refused with a clear message; `--preview`; time
+//! per sketch.
 
 mod common;
 
@@ -58,25 +59,61 @@ fn infer_writes_meshes_and_names_bad_inputs() {
 }
 
 #[test]
-fn sdnet_and_preview_are_refused_until_built() {
+fn sdnet_is_refused_until_built() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |extra: &[&str]| {
-        let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
-            .arg(data("blob-lumpy_l0_v12.sketch.png"))
-            .arg("--out")
-            .arg(dir.path())
-            .args(extra)
-            .output()
-            .unwrap();
-        (r.status.code(), String::from_utf8_lossy(&r.stderr).into_owned())
-    };
-    let (code, err) = run(&["--method", "sdnet", "--model", "runs/sd"]);
-    assert_eq!(code, Some(2));
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+        .arg(data("blob-lumpy_l0_v12.sketch.png"))
+        .arg("--out")
+        .arg(dir.path())
+        .args(["--method", "sdnet", "--model", "runs/sd"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2));
     assert!(err.contains("the SD-Net model is not built yet") && err.contains("runs/sd"), "{err}");
-    let (code, err) = run(&["--preview"]);
-    assert_eq!(code, Some(2));
-    assert!(err.contains("--preview is not built yet"), "{err}");
     assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "nothing written");
+    // rdsr-eval says the same.
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-eval"))
+        .args(["--shards", "nowhere/shards", "--method", "sdnet", "--model", "runs/sd", "--out"])
+        .arg(dir.path().join("eval"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(err.contains("SD-Net is not built yet") && err.contains("runs/sd"), "{err}");
+}
+
+/// `--preview` writes `<stem>.preview.png` of the documented size beside
+/// the mesh: input, cleaned sketch, four shaded views and the SR-Net panel.
+#[test]
+fn preview_is_written_beside_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("dog.png");
+    dark_on_white("fourleg-dachshund_l0_v00.sketch.png").save(&src).unwrap();
+    let out = dir.path().join("out");
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+        .arg(&src)
+        .arg("--out")
+        .arg(&out)
+        .arg("--preview")
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(out.join("dog.obj").exists());
+    let img = image::open(out.join("dog.preview.png")).unwrap().into_rgb8();
+    assert_eq!(
+        (img.width() as usize, img.height() as usize),
+        (rdsr_infer::preview::WIDTH, rdsr_infer::preview::HEIGHT)
+    );
+    // Every mesh panel shows the mesh: some pixels are neither white nor the frame.
+    for k in 2..6 {
+        let x0 = 8 + k * (rdsr_infer::preview::PANEL + 8);
+        let shaded = (0..rdsr_infer::preview::PANEL as u32)
+            .flat_map(|y| (0..rdsr_infer::preview::PANEL as u32).map(move |x| (x, y)))
+            .filter(|&(x, y)| img.get_pixel(x0 as u32 + x, 20 + y).0 != [255, 255, 255])
+            .count();
+        assert!(shaded > 500, "panel {k}: {shaded} shaded pixels");
+    }
 }
 
 /// Time per sketch of `rdsr-infer --method inflate`, reading and writing

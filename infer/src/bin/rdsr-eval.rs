@@ -1,14 +1,25 @@
-//! `rdsr-eval`: the paper's metrics between predicted and ground-truth meshes.
+//! `rdsr-eval`: the paper's metrics on a split of the shards, or between two meshes.
 
 use clap::{Parser, Subcommand};
 use rdsr_infer::cli::{compare_run, mask_extent_run, CompareArgs};
+use rdsr_infer::eval::{eval_run, EvalArgs};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(version, about = "Reconstruction metrics: normal distance, Chamfer-L2, F-score, depth error, IoU")]
+#[command(
+    version,
+    about = "Reconstruction metrics: depth error, normal distance, Chamfer-L2, F-score, six-view IoU",
+    long_about = "Reconstruction metrics: depth error, normal distance, Chamfer-L2, F-score, six-view IoU.\n\n\
+        Without a subcommand: reconstruct every sample of a split of the shards (--method inflate | sphere) and \
+        compare it with its ground-truth level mesh, writing samples.csv, report.md, plots and a gallery into --out.",
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
 struct Cli {
     #[command(subcommand)]
-    cmd: Cmd,
+    cmd: Option<Cmd>,
+    #[command(flatten)]
+    eval: Option<EvalArgs>,
 }
 
 #[derive(Subcommand)]
@@ -25,9 +36,12 @@ enum Cmd {
 }
 
 fn main() {
-    let r = match Cli::parse().cmd {
-        Cmd::Compare(a) => compare_run(&a),
-        Cmd::MaskExtent { shards, split } => mask_extent_run(&shards, split.as_deref()),
+    let cli = Cli::parse();
+    let r = match (cli.cmd, cli.eval) {
+        (Some(Cmd::Compare(a)), _) => compare_run(&a),
+        (Some(Cmd::MaskExtent { shards, split }), _) => mask_extent_run(&shards, split.as_deref()),
+        (None, Some(a)) => eval_run(&a),
+        (None, None) => Err(anyhow::anyhow!("give --shards, --method and --out (or a subcommand); see --help")),
     };
     rdsr_formats::stage::exit("rdsr-eval", r)
 }

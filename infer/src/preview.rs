@@ -1,0 +1,109 @@
+//! `rdsr-infer --preview`: one PNG per sketch, `<stem>.preview.png`, with
+//! side by side: the input drawing, the cleaned 128x128 sketch over its
+//! silhouette, the mesh shaded from the front and from three other views
+//! (three-quarter, side, top; Lambert shading of the z-buffer,
+//! [`crate::render::shade`]), and the panel for SR-Net's sketch of the
+//! mesh's normal map, which needs a trained SR-Net (`--model`, the learned
+//! path) and says so.
+
+use crate::render::{orbit_camera, shade, Rgb};
+use crate::report::sketch_panel;
+use crate::sketch_input::Prepared;
+use rdsr_formats::font::text_width;
+use rdsr_formats::Mesh;
+
+/// Side of a panel in pixels (the 128x128 renders at 2x).
+pub const PANEL: usize = 256;
+/// Panels in the row.
+pub const PANELS: usize = 7;
+const MARGIN: usize = 8;
+const TITLE_H: usize = 20;
+const FOOTER_H: usize = 20;
+/// Width of a preview PNG.
+pub const WIDTH: usize = MARGIN + PANELS * (PANEL + MARGIN);
+/// Height of a preview PNG.
+pub const HEIGHT: usize = TITLE_H + PANEL + FOOTER_H;
+
+const INK: [u8; 3] = [40, 40, 40];
+const FRAME: [u8; 3] = [200, 200, 200];
+
+/// The input drawing composited on white and fitted into a panel (aspect kept).
+fn input_panel(input: &image::DynamicImage) -> Rgb {
+    let rgba = input.to_rgba8();
+    let (w, h) = rgba.dimensions();
+    let s = (PANEL as f64 / w.max(h) as f64).min(8.0);
+    let (nw, nh) = (
+        ((w as f64 * s).round() as u32).clamp(1, PANEL as u32),
+        ((h as f64 * s).round() as u32).clamp(1, PANEL as u32),
+    );
+    let filter = if s < 1.0 { image::imageops::FilterType::Triangle } else { image::imageops::FilterType::Nearest };
+    let small = image::imageops::resize(&rgba, nw, nh, filter);
+    let mut img = Rgb::new(PANEL, PANEL, [255, 255, 255]);
+    let (ox, oy) = ((PANEL - nw as usize) / 2, (PANEL - nh as usize) / 2);
+    for (x, y, p) in small.enumerate_pixels() {
+        let a = p[3] as f64 / 255.0;
+        let c = [0, 1, 2].map(|k| (p[k] as f64 * a + 255.0 * (1.0 - a)).round() as u8);
+        img.set(ox + x as usize, oy + y as usize, c);
+    }
+    img
+}
+
+/// The placeholder of SR-Net's sketch of the mesh's normal map.
+fn srnet_panel() -> Rgb {
+    let mut img = Rgb::new(PANEL, PANEL, [238, 238, 238]);
+    for (k, line) in [
+        "sr-net: needs --model",
+        "",
+        "the sketch sr-net draws",
+        "from the mesh normal map",
+        "comes with the learned",
+        "path (rdsr-train sd)",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let x = (PANEL.saturating_sub(text_width(line, 1))) / 2;
+        img.text(x, 96 + k * 12, line, INK, 1);
+    }
+    img
+}
+
+/// The preview of one sketch: `input` as read, `prepared` its dataset
+/// form, `mesh` the reconstruction in the front frame; `footer` goes under
+/// the panels (file name, method, mesh size).
+pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, footer: &str) -> Rgb {
+    let mut img = Rgb::new(WIDTH, HEIGHT, [255, 255, 255]);
+    let (w, h) = prepared.sketch.dimensions();
+    let s = PANEL / w.max(h) as usize;
+    let size = crate::front::SIZE as u32;
+    let views = [
+        ("front", crate::front::camera()),
+        ("three-quarter", orbit_camera(45.0, 25.0, size)),
+        ("side (right)", orbit_camera(90.0, 0.0, size)),
+        ("top", rdsr_formats::frame::six_cameras(crate::front::DISTANCE, crate::front::FOV_Y_DEG, size, size)[4]),
+    ];
+    let mut panels: Vec<(String, Rgb)> = vec![
+        ("input".into(), input_panel(input)),
+        ("cleaned sketch and silhouette".into(), {
+            let small = sketch_panel(prepared.sketch.as_raw(), prepared.mask.as_raw(), w as usize, h as usize);
+            let mut p = Rgb::new(PANEL, PANEL, [255, 255, 255]);
+            p.blit(&small, 0, 0, s.max(1));
+            p
+        }),
+    ];
+    for (name, cam) in &views {
+        let r = shade(mesh, cam, None);
+        let mut p = Rgb::new(PANEL, PANEL, [255, 255, 255]);
+        p.blit(&r, 0, 0, (PANEL / r.width).max(1));
+        panels.push((format!("mesh: {name}"), p));
+    }
+    panels.push(("sr-net sketch of the normal map".into(), srnet_panel()));
+    for (k, (title, p)) in panels.iter().enumerate() {
+        let x = MARGIN + k * (PANEL + MARGIN);
+        img.text(x, 6, title, INK, 1);
+        img.fill_rect(x - 1, TITLE_H - 1, PANEL + 2, PANEL + 2, FRAME);
+        img.blit(p, x, TITLE_H, 1);
+    }
+    img.text(MARGIN, TITLE_H + PANEL + 7, footer, INK, 1);
+    img
+}

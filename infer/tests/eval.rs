@@ -1,0 +1,334 @@
+//! `rdsr-eval` on shards the test renders itself: one example object
+//! (blob-lumpy, 108 samples) through the real prep, views, sketch and
+//! render stages. Both baselines write every output with finite metrics;
+//! the ground truth placed by `FrontFrame` and rendered here agrees with the
+//! shard's silhouettes and depth; the inflation beats the sphere where it
+//! should; the outputs do not depend on the thread count; bad samples and
+//! shards are reported while the rest finish.
+
+use rdsr_formats::frame::FrontFrame;
+use rdsr_formats::shard::{read_shard, ShardWriter, MEMBERS};
+use rdsr_infer::eval::{eval_run, evaluate, EvalArgs, EvalMethod};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// OUT of the rendered object (prep, views, sketches, shards + manifest), made once.
+fn rendered() -> &'static Path {
+    static OUT: OnceLock<PathBuf> = OnceLock::new();
+    OUT.get_or_init(|| {
+        let t = std::time::Instant::now();
+        // In cargo's per-target scratch folder, made anew by each run.
+        let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("eval-blob-lumpy");
+        let _ = std::fs::remove_dir_all(&out);
+        let col = out.join("collection");
+        std::fs::create_dir_all(col.join("blob")).unwrap();
+        let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/example/blob/lumpy.off");
+        std::fs::copy(example, col.join("blob/lumpy.off")).unwrap();
+        let cfg = rdsr_prep::config::PrepConfig::default();
+        let list = rdsr_prep::cli::list(&col, &out, &cfg).unwrap();
+        let c = rdsr_prep::collection::Collection::open(&col).unwrap();
+        let entry = &list.objects[0];
+        rdsr_prep::object::prep_object(&c, entry, &cfg, &out, true).unwrap();
+        rdsr_prep::object::views_object(entry, &cfg, &out).unwrap();
+        rdsr_npr::stage::sketch::sketch_object(entry, &out, &rdsr_npr::lines::config::NprConfig::default()).unwrap();
+        rdsr_npr::stage::render::render_object(entry, &out).unwrap();
+        rdsr_npr::stage::manifest::write_manifest(&out, serde_json::json!({"test": true})).unwrap();
+        println!("rendered blob-lumpy (108 samples, split {}) in {:.1} s", entry.split, t.elapsed().as_secs_f64());
+        out
+    })
+}
+
+/// The split the single object was dealt to.
+fn split() -> String {
+    let m: rdsr_formats::meta::Manifest =
+        serde_json::from_slice(&std::fs::read(rendered().join("shards/manifest.json")).unwrap()).unwrap();
+    m.shards[0].split.clone()
+}
+
+fn args(method: EvalMethod, out: &Path) -> EvalArgs {
+    EvalArgs::new(&rendered().join("shards"), &split(), method, out)
+}
+
+/// `samples.csv` as maps from column to value.
+fn read_csv(path: &Path) -> Vec<BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    lines.map(|l| head.iter().map(|h| h.to_string()).zip(l.split(',').map(String::from)).collect()).collect()
+}
+
+fn num(row: &BTreeMap<String, String>, col: &str) -> f64 {
+    row[col].parse().unwrap_or_else(|_| panic!("{col} = {}", row[col]))
+}
+
+const METRICS: [&str; 16] = [
+    "depth_error",
+    "mask_iou",
+    "normal_distance_deg",
+    "chamfer_l2",
+    "fscore_0.01",
+    "fscore_0.02",
+    "iou_front",
+    "iou_back",
+    "iou_left",
+    "iou_right",
+    "iou_top",
+    "iou_bottom",
+    "iou_mean",
+    "gt_check_iou",
+    "depth_pixels",
+    "pred_vertices",
+];
+
+#[test]
+fn inflate_and_sphere_write_every_output_and_inflate_wins_where_it_should() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rows = BTreeMap::new();
+    for method in [EvalMethod::Inflate, EvalMethod::Sphere] {
+        let out = dir.path().join(method.name());
+        let mut a = args(method, &out);
+        a.every = 2;
+        a.save_meshes = method == EvalMethod::Inflate;
+        let t = std::time::Instant::now();
+        assert_eq!(eval_run(&a).unwrap(), 0);
+        println!("{}: 54 samples in {:.1} s", method.name(), t.elapsed().as_secs_f64());
+        let mut files = vec!["samples.csv", "failed.csv", "report.md", "eval.json", "gallery.png"];
+        let plots: Vec<String> = rdsr_infer::report::metrics().iter().map(|m| format!("plot_{}.png", m.id)).collect();
+        files.extend(plots.iter().map(|s| s.as_str()));
+        for f in files {
+            assert!(
+                std::fs::metadata(out.join(f)).map(|m| m.len() > 0).unwrap_or(false),
+                "{}: {f} missing",
+                method.name()
+            );
+        }
+        let csv = read_csv(&out.join("samples.csv"));
+        assert_eq!(csv.len(), 54, "every second of 108 samples");
+        for r in &csv {
+            for m in METRICS {
+                assert!(num(r, m).is_finite(), "{} {m}", r["key"]);
+            }
+            // The ground truth in the frame, rendered here, is the shard's six silhouettes.
+            assert!(num(r, "gt_check_iou") >= 0.99, "{}: gt_check_iou {}", r["key"], r["gt_check_iou"]);
+            assert_eq!(r["category"], "blob");
+        }
+        assert_eq!(std::fs::read_to_string(out.join("failed.csv")).unwrap(), "key,error\n");
+        let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(report.contains("**54 samples**") && report.contains(&format!("`{}`", method.name())), "{report}");
+        assert!(report.contains("| blob | 54 |") && report.contains("No four-legs"), "{report}");
+        let g = image::open(out.join("gallery.png")).unwrap();
+        assert!(g.width() > 3 * 256 && g.height() > 3 * 256);
+        rows.insert(method.name(), csv);
+    }
+    // --save-meshes: one closed OBJ per sample.
+    let meshes: Vec<_> = std::fs::read_dir(dir.path().join("inflate/meshes")).unwrap().collect();
+    assert_eq!(meshes.len(), 54);
+    let m = rdsr_formats::io::read_mesh(&dir.path().join("inflate/meshes/blob-lumpy_l0_v00.obj")).unwrap();
+    assert!(m.faces.len() > 100);
+
+    let (inf, sph) = (&rows["inflate"], &rows["sphere"]);
+    let n = inf.len();
+    let count = |col: &str, lower_is_better: bool| {
+        inf.iter()
+            .zip(sph)
+            .filter(|(a, b)| {
+                assert_eq!(a["key"], b["key"]);
+                let (x, y) = (num(a, col), num(b, col));
+                if lower_is_better {
+                    x < y
+                } else {
+                    x > y
+                }
+            })
+            .count()
+    };
+    let (front, mean_iou, normal, depth) = (
+        count("iou_front", false),
+        count("iou_mean", false),
+        count("normal_distance_deg", true),
+        count("depth_error", true),
+    );
+    println!(
+        "inflate better than sphere on: front IoU {front}/{n}, six-view IoU {mean_iou}/{n}, normal distance {normal}/{n}, depth error {depth}/{n}"
+    );
+    // The inflation's front silhouette is the mask: it wins the front view
+    // (and the six-view mean and the normal distance) on every sample.
+    assert_eq!(front, n);
+    assert_eq!(mean_iou, n);
+    assert_eq!(normal, n);
+    for r in inf {
+        assert!(num(r, "iou_front") > 0.97, "{}: {}", r["key"], r["iou_front"]);
+    }
+    // The depth error is not a win: it counts only the pixels inside both
+    // front masks, and the sphere's disc covers only the object's middle
+    // (mask IoU about 0.4), where a lumpy blob seen along its thinnest axis
+    // is flatter than either prediction; the inflation, which covers the
+    // whole silhouette, is compared on the steep rim as well. Measured:
+    // inflate lower on 18 of these 54 samples (36 of 108 in the full split).
+    assert!(
+        depth < n / 2,
+        "inflate now beats the sphere's depth error on {depth}/{n}: update this test and the README"
+    );
+}
+
+/// The front depth map the metric uses (npr's z-buffer of the ground truth
+/// placed by FrontFrame) is the shard's ray-cast `depth.png`.
+#[test]
+fn ground_truth_depth_matches_the_shard() {
+    let out = rendered();
+    let shard = out.join("shards").join(split()).join("blob-lumpy.tar");
+    let samples = read_shard(&shard).unwrap();
+    let mut worst = (0.0f64, 1.0f64);
+    for raw in samples.iter().step_by(13) {
+        let s = raw.decode(&shard).unwrap();
+        let level = rdsr_formats::io::read_mesh(&out.join(&s.meta.level_mesh)).unwrap();
+        let frame = FrontFrame::of_view(&s.meta.view);
+        let gt = frame.mesh(&level);
+        let d = rdsr_infer::render::depth_map(&gt, &frame.cameras()[0]);
+        let (z0, z1) = (s.meta.depth["z_min"].as_f64().unwrap(), s.meta.depth["z_max"].as_f64().unwrap());
+        let shard_mask: Vec<bool> = s.depth.iter().map(|&v| v != 0).collect();
+        let iou = rdsr_infer::metrics::mask_iou(&d.mask, &shard_mask);
+        let mut diff = 0.0f64;
+        for k in 0..d.mask.len() {
+            if d.mask[k] && shard_mask[k] {
+                let z = z0 + (s.depth[k] - 1) as f64 / 65534.0 * (z1 - z0);
+                diff = diff.max((z - d.depth[k]).abs());
+            }
+        }
+        worst = (worst.0.max(diff), worst.1.min(iou));
+        assert!(iou >= 0.995, "{}: mask IoU {iou}", s.key);
+        // The 16-bit step is 2.4 / 65534 = 3.7e-5.
+        assert!(diff < 1e-4, "{}: depth differs by {diff}", s.key);
+    }
+    println!(
+        "ground-truth z-buffer vs depth.png: worst depth difference {:.2e}, worst mask IoU {:.4}",
+        worst.0, worst.1
+    );
+}
+
+#[test]
+fn outputs_do_not_depend_on_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut outs = Vec::new();
+    for threads in [1, 2] {
+        let out = dir.path().join(format!("t{threads}"));
+        let mut a = args(EvalMethod::Inflate, &out);
+        a.limit = Some(8);
+        a.points = 2000;
+        a.threads = Some(threads);
+        assert_eq!(eval_run(&a).unwrap(), 0);
+        outs.push(out);
+    }
+    let mut names: Vec<_> = std::fs::read_dir(&outs[0]).unwrap().map(|e| e.unwrap().file_name()).collect();
+    names.sort();
+    assert!(names.len() >= 13, "{names:?}");
+    for n in names {
+        assert_eq!(std::fs::read(outs[0].join(&n)).unwrap(), std::fs::read(outs[1].join(&n)).unwrap(), "{n:?} differs");
+    }
+}
+
+/// A copy of the rendered shards with damage: sample 0's mask emptied (the
+/// inflation has nothing to inflate), sample 1's level mesh renamed to one
+/// that does not exist, a second shard cut short; 6 samples in the good one.
+#[test]
+fn bad_samples_are_reported_and_the_rest_finish() {
+    let src = rendered();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // The level meshes, where the evaluation looks for them (OUT/prep).
+    let copy_tree = |from: &Path, to: &Path| {
+        for e in walk(from) {
+            let rel = e.strip_prefix(from).unwrap();
+            std::fs::create_dir_all(to.join(rel).parent().unwrap()).unwrap();
+            std::fs::copy(&e, to.join(rel)).unwrap();
+        }
+    };
+    copy_tree(&src.join("prep"), &out.join("prep"));
+    let split = split();
+    let samples = read_shard(&src.join("shards").join(&split).join("blob-lumpy.tar")).unwrap();
+    let mut w = ShardWriter::new();
+    let mut keys = Vec::new();
+    for (k, s) in samples.iter().take(6).enumerate() {
+        let mut members: Vec<(&str, Vec<u8>)> =
+            s.members.iter().map(|(e, b)| (MEMBERS.iter().find(|m| *m == e).copied().unwrap(), b.clone())).collect();
+        for (e, b) in &mut members {
+            if k == 0 && *e == "mask.png" {
+                *b = rdsr_formats::png::encode_l8(&[0u8; 128 * 128], 128, 128);
+            }
+            if k == 1 && *e == "json" {
+                let mut v: serde_json::Value = serde_json::from_slice(b).unwrap();
+                v["level_mesh"] = "prep/blob-lumpy/level9.ply".into();
+                *b = serde_json::to_vec(&v).unwrap();
+            }
+        }
+        w.add_sample(&s.key, &members);
+        keys.push(s.key.clone());
+    }
+    let good = w.finish();
+    let shards = out.join("shards");
+    std::fs::create_dir_all(shards.join(&split)).unwrap();
+    std::fs::write(shards.join(&split).join("blob-lumpy.tar"), &good).unwrap();
+    let cut = good[..good.len() / 2].to_vec();
+    std::fs::write(shards.join(&split).join("blob-cut.tar"), &cut).unwrap();
+    let shard = |path: &str, object: &str, bytes: &[u8]| rdsr_formats::meta::ManifestShard {
+        path: path.into(),
+        object: object.into(),
+        split: split.clone(),
+        category: "blob".into(),
+        samples: 6,
+        bytes: bytes.len() as u64,
+        sha256: rdsr_formats::hash::sha256_hex(bytes),
+        has_sketches: true,
+    };
+    let m = rdsr_formats::meta::Manifest {
+        schema_version: rdsr_formats::meta::SCHEMA_VERSION,
+        generator: rdsr_formats::meta::Generator::new("test"),
+        config_sha256: "0".into(),
+        config: serde_json::json!({}),
+        samples: [(split.clone(), 12)].into_iter().collect(),
+        shards: vec![
+            shard(&format!("{split}/blob-lumpy.tar"), "blob-lumpy", &good),
+            shard(&format!("{split}/blob-cut.tar"), "blob-cut", &cut),
+        ],
+    };
+    rdsr_formats::atomic::write_json_atomic(&shards.join("manifest.json"), &m).unwrap();
+
+    let eval_out = out.join("eval");
+    let mut a = EvalArgs::new(&shards, &split, EvalMethod::Inflate, &eval_out);
+    a.points = 2000;
+    let outcome = evaluate(&a).unwrap();
+    let failed: BTreeMap<&str, &str> = outcome.failed.iter().map(|f| (f.key.as_str(), f.error.as_str())).collect();
+    println!("{failed:#?}");
+    assert_eq!(outcome.results.len(), 4);
+    assert_eq!(outcome.failed.len(), 3);
+    assert!(failed[keys[0].as_str()].contains("no region"), "{}", failed[keys[0].as_str()]);
+    assert!(failed[keys[1].as_str()].contains("level9.ply is missing"), "{}", failed[keys[1].as_str()]);
+    let cut_key = shards.join(&split).join("blob-cut.tar").display().to_string();
+    assert!(failed[cut_key.as_str()].contains("blob-cut.tar"), "{}", failed[cut_key.as_str()]);
+    // The command writes the good ones, lists the bad ones and exits 1.
+    assert_eq!(eval_run(&a).unwrap(), 1);
+    assert_eq!(read_csv(&eval_out.join("samples.csv")).len(), 4);
+    let f = std::fs::read_to_string(eval_out.join("failed.csv")).unwrap();
+    assert_eq!(f.lines().count(), 4, "{f}");
+    assert!(f.contains(&keys[0]) && f.contains(&keys[1]) && f.contains("blob-cut.tar"), "{f}");
+    let report = std::fs::read_to_string(eval_out.join("report.md")).unwrap();
+    assert!(report.contains("## Failed") && report.contains("3 failed"), "{report}");
+    // No usable sample at all is an error, not an empty report.
+    let mut a = EvalArgs::new(&shards, "nosuchsplit", EvalMethod::Inflate, &eval_out);
+    a.quiet = true;
+    assert!(evaluate(&a).unwrap_err().to_string().contains("no shard of split 'nosuchsplit'"));
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
