@@ -4,6 +4,7 @@
 #   make test                 all tests (Rust and the Python oracles)
 #   make <stage> COLLECTION=<zip or folder> OUT=<dir>
 #       stages: prep, views, sketches, render (each implies the ones before it)
+#   make eval                 the inflation and sphere baselines on OUT's test split -> OUT/eval/{inflate,sphere}
 #   make train-sr             SR-Net on OUT's shards (small preset) -> OUT/runs/sr
 #   make bench | fuzz | fetch-psb | clean
 #
@@ -25,19 +26,39 @@ VENV_BENCH := .venv-bench
 # SR-Net training preset of `make train-sr` (configs/sr-paper.toml: the paper's sizes).
 SR_CONFIG ?= configs/sr-small.toml
 FUZZ_SECONDS ?= 60
+# Extra flags of `make eval` / `make eval-inflate` / `make eval-sphere`
+# (e.g. EVAL_FLAGS="--save-meshes --categories fourleg --levels 0").
+EVAL_FLAGS ?=
+EVAL_SPLIT ?= test
 
 export COLLECTION OUT CONFIG NPR_CONFIG BIN
 
 KEEP := $(if $(KEEP_GOING),--keep-going,)
-BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview
+BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview $(BIN)/rdsr-eval $(BIN)/rdsr-infer
 
-.PHONY: all preview prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr test test-rust test-python bench bench-train bench-soft fuzz fetch-psb zoo clean venv
+.PHONY: all preview eval eval-inflate eval-sphere prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr test test-rust test-python bench bench-train bench-soft fuzz fetch-psb zoo clean venv
 
-all: preview
+# The main job: the shards, their contact sheet, and the inflation
+# baseline's evaluation on the test split (OUT/eval/inflate/report.md).
+all: preview eval-inflate
 
 # A contact sheet of the shards (one row per object) to look at before training.
 preview: render
 	$(BIN)/rdsr-preview --all --out-dir "$(OUT)" --out "$(OUT)/preview.png"
+
+# --- evaluation --------------------------------------------------------------
+
+# Every sample of the split reconstructed by a non-learned baseline and
+# compared with its ground-truth level mesh: samples.csv, report.md, plots
+# and a gallery in OUT/eval/<method>. A failed sample is listed (failed.csv)
+# and fails the target after the others are done.
+eval: eval-inflate eval-sphere
+
+eval-inflate: render
+	$(BIN)/rdsr-eval --shards "$(OUT)/shards" --split $(EVAL_SPLIT) --method inflate --out "$(OUT)/eval/inflate" $(EVAL_FLAGS)
+
+eval-sphere: render
+	$(BIN)/rdsr-eval --shards "$(OUT)/shards" --split $(EVAL_SPLIT) --method sphere --out "$(OUT)/eval/sphere" $(EVAL_FLAGS)
 
 bins:
 	$(CARGO) build --release --locked -p rdsr-prep -p rdsr-npr -p rdsr-infer

@@ -319,8 +319,10 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
         s,
         "* **depth map error**: both front depth maps rendered by the same z-buffer (npr's, at the sample's \
          front camera); over the pixels inside both masks, each map minus its mean there, then the mean absolute \
-         difference. **front mask iou**: IoU of the two z-buffer masks, the share of pixels the depth error \
-         can see.\n\
+         difference. **front mask iou**: IoU of the two z-buffer masks. Read the two together: the depth \
+         error sees only the pixels both masks cover, so a prediction that covers only the middle of the \
+         object (the sphere baseline, mask IoU about 0.4) is compared only there, where the object is \
+         flattest, and can score a lower depth error than one that matches the whole silhouette.\n\
          * **normal distance**: mean angle between the shading normal at each sampled point and at its closest \
          point on the other surface, both directions averaged (degrees).\n\
          * **chamfer-l2**: mean squared closest-point distance, prediction to ground truth plus ground truth \
@@ -576,7 +578,7 @@ pub fn gallery(rows: &[GalleryRow], method: &str) -> Rgb {
     for (i, r) in rows.iter().enumerate() {
         let y = head + i * (label_h + panel + gap);
         let label = format!(
-            "{}: {}  normal {:.2} deg  depth {:.4}  iou {:.3}",
+            "{}: {}  normal {:.2} deg  depth {:.4}  six-view iou {:.3}",
             r.role, r.result.key, r.result.normal_distance_deg, r.result.depth_error, r.result.iou_mean
         );
         img.text(margin, y + 3, &label, INK, 1);

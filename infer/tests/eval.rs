@@ -305,7 +305,7 @@ fn bad_samples_are_reported_and_the_rest_finish() {
     assert!(failed[keys[0].as_str()].contains("no region"), "{}", failed[keys[0].as_str()]);
     assert!(failed[keys[1].as_str()].contains("level9.ply is missing"), "{}", failed[keys[1].as_str()]);
     let cut_key = shards.join(&split).join("blob-cut.tar").display().to_string();
-    assert!(failed[cut_key.as_str()].contains("blob-cut.tar"), "{}", failed[cut_key.as_str()]);
+    assert!(failed[cut_key.as_str()].contains("is truncated"), "{}", failed[cut_key.as_str()]);
     // The command writes the good ones, lists the bad ones and exits 1.
     assert_eq!(eval_run(&a).unwrap(), 1);
     assert_eq!(read_csv(&eval_out.join("samples.csv")).len(), 4);
