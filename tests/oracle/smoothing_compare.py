@@ -30,12 +30,17 @@ def clean_shapes():
     box = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
     for _ in range(4):
         box = box.subdivide()
-    v, f = read_off(PSB_SAMPLE / "293.off")  # armadillo, 15k vertices
-    return [
+    shapes = [
         ("sphere", np.asarray(s.vertices), np.asarray(s.faces)),
         ("cube", np.asarray(box.vertices), np.asarray(box.faces)),
-        ("armadillo-293", v, f),
     ]
+    armadillo = PSB_SAMPLE / "293.off"  # 15k vertices; in the shared folder only
+    if armadillo.exists():
+        v, f = read_off(armadillo)
+        shapes.append(("armadillo-293", v, f))
+    else:
+        print(f"note: {armadillo} not found (set RDSR_SHARED): the real mesh is left out, the analytic shapes still run")
+    return shapes
 
 
 def add_noise(v, f, rel=0.25, seed=0):
