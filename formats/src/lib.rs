@@ -6,6 +6,7 @@
 pub mod atomic;
 pub mod camera;
 pub mod clean;
+pub mod draw;
 pub mod error;
 pub mod frame;
 pub mod font;

@@ -360,28 +360,12 @@ const BAR: [u8; 3] = [70, 120, 190];
 const BAR_ALL: [u8; 3] = [120, 120, 120];
 const PAPER: [u8; 3] = [210, 60, 30];
 
-fn line(img: &mut Rgb, (x0, y0): (i64, i64), (x1, y1): (i64, i64), c: [u8; 3], dashed: bool) {
-    let (dx, dy) = ((x1 - x0).abs(), -(y1 - y0).abs());
-    let (sx, sy) = (if x0 < x1 { 1 } else { -1 }, if y0 < y1 { 1 } else { -1 });
-    let (mut x, mut y, mut err, mut k) = (x0, y0, dx + dy, 0);
-    loop {
+fn line(img: &mut Rgb, a: (i64, i64), b: (i64, i64), c: [u8; 3], dashed: bool) {
+    rdsr_formats::draw::line_pixels(a, b, |x, y, k| {
         if x >= 0 && y >= 0 && (!dashed || k % 8 < 5) {
             img.set(x as usize, y as usize, c);
         }
-        if x == x1 && y == y1 {
-            break;
-        }
-        let e2 = 2 * err;
-        if e2 >= dy {
-            err += dy;
-            x += sx;
-        }
-        if e2 <= dx {
-            err += dx;
-            y += sy;
-        }
-        k += 1;
-    }
+    });
 }
 
 /// The smallest of 1, 2, 2.5, 5 times a power of ten at or above `v`.

@@ -37,26 +37,8 @@ impl Canvas {
         }
     }
 
-    fn line(&mut self, (x0, y0): (i64, i64), (x1, y1): (i64, i64), c: [u8; 3]) {
-        // Bresenham.
-        let (dx, dy) = ((x1 - x0).abs(), -(y1 - y0).abs());
-        let (sx, sy) = (if x0 < x1 { 1 } else { -1 }, if y0 < y1 { 1 } else { -1 });
-        let (mut x, mut y, mut err) = (x0, y0, dx + dy);
-        loop {
-            self.set(x, y, c);
-            if x == x1 && y == y1 {
-                break;
-            }
-            let e2 = 2 * err;
-            if e2 >= dy {
-                err += dy;
-                x += sx;
-            }
-            if e2 <= dx {
-                err += dx;
-                y += sy;
-            }
-        }
+    fn line(&mut self, a: (i64, i64), b: (i64, i64), c: [u8; 3]) {
+        rdsr_formats::draw::line_pixels(a, b, |x, y, _| self.set(x, y, c));
     }
 
     fn text(&mut self, x: usize, y: usize, s: &str, c: [u8; 3]) {
