@@ -47,7 +47,8 @@ pub struct InferArgs {
     /// the model's run folder records, else the example data's).
     #[arg(long)]
     pub target_extent: Option<f64>,
-    /// Gaps in the strokes up to this many pixels (at 128x128) are closed before flooding.
+    /// Free stroke ends are joined to the nearest other stroke up to this many
+    /// pixels away (at 128x128) before the silhouette is flooded.
     #[arg(long, default_value_t = SketchConfig::default().close_gap_px)]
     pub close_gap: f64,
     /// Inflate every region of the silhouette, or only the largest.

@@ -14,20 +14,25 @@
 //!    frame and scaled so the object's extent (the larger box side, less
 //!    the stroke width, since the outline's centre line is the silhouette's
 //!    edge) is `target_extent_px`. With a mask, its box sets both.
-//! 4. **Line width**: the strokes are resampled onto a grid `supersample`
-//!    times finer than 128x128, thinned to one-cell centre lines
-//!    (Zhang-Suen; imageproc has no thinning), and redrawn `line_width_px`
-//!    wide; an output pixel is a line pixel when at least `coverage` of its
-//!    cells are, as the NPR stage rasterises.
-//! 5. **Silhouette**: the centre lines, thickened so gaps up to
-//!    `close_gap_px` are bridged, stop a flood fill from the border; the
-//!    flooded outside is grown back by as much (dilation, flood fill:
-//!    imageproc), and the rest is the object, at majority of its cells. A
-//!    given mask replaces this step.
+//! 4. **Grid phase**: the frame is moved by under half a pixel so that
+//!    the fewest output pixels are partly on a stroke: an enlarged raster
+//!    (a dataset sketch saved at 3x) lands pixel on pixel.
+//! 5. **Line width**: the strokes are resampled onto a grid `supersample`
+//!    times finer than 128x128. Strokes whose width, scaled, is within
+//!    `keep_width_within_px` of `line_width_px` are kept as drawn; others
+//!    are thinned to one-cell centre lines (Zhang-Suen; imageproc has no
+//!    thinning) and redrawn `line_width_px` wide. An output pixel is a
+//!    line pixel when at least `coverage` of its cells are, as the NPR
+//!    stage rasterises.
+//! 6. **Silhouette**: free stroke ends are linked to the nearest other
+//!    stroke within `close_gap_px`, a flood from the border (imageproc)
+//!    stops at the strokes and links, and outline strokes are split along
+//!    their middle (see `flood_silhouette`). An output pixel is inside at
+//!    half its cells. A given mask replaces this step.
 
 use image::{DynamicImage, GrayImage, ImageReader, Limits, Luma};
 use imageproc::contrast::otsu_level;
-use imageproc::distance_transform::{euclidean_squared_distance_transform, Norm};
+use imageproc::distance_transform::euclidean_squared_distance_transform;
 use std::io::Cursor;
 use std::path::Path;
 
@@ -49,15 +54,23 @@ pub struct SketchConfig {
     pub supersample: usize,
     /// Share of an output pixel's cells that makes it a line pixel.
     pub coverage: f64,
-    /// Gaps in the strokes up to this width are closed before flooding.
-    /// Default 6: over every 7th sample of the example shards (231) drawn
-    /// as 3x dark-on-white JPEGs (`examples/gap_sweep.rs`), widths 1, 2, 3,
-    /// 4, 6 gave mean mask IoUs 0.893, 0.898, 0.943, 0.948, 0.953 against
-    /// the dataset masks (best placement within 10 px), with 9, 6, 2, 0, 0
-    /// sketches enclosing nothing: the NPR sketches' outlines have gaps
-    /// where visibility or the kr < 0 trim cuts a contour (the gear fixture
-    /// has one of 4.5 px). Per category at 6: blob 0.976, fourleg 0.921,
-    /// fruit 0.972, star 0.930, vase 0.968.
+    /// Strokes whose width, scaled to 128x128, is within this of
+    /// `line_width_px` are resampled as drawn; others are thinned and
+    /// redrawn. Redrawing a stroke of the right width only loses where its
+    /// edges were. At 0.5, the dataset's own lines (1.25 px, rasterised 1
+    /// or 2 px wide) are kept.
+    pub keep_width_within_px: f64,
+    /// Free stroke ends are linked to the nearest other stroke up to this
+    /// far before flooding: the NPR sketches' outlines have gaps where
+    /// visibility or the kr < 0 trim cuts a contour (the gear fixture has
+    /// one of 4.5 px). Default 8: over every 7th sample of the example
+    /// shards (231) drawn as 3x dark-on-white JPEGs (`examples/gap_sweep.rs`),
+    /// 3, 4, 6, 8, 10 and 12 px gave mean mask IoUs of 0.943, 0.964, 0.971,
+    /// 0.972, 0.972 and 0.972 against the dataset masks (best placement
+    /// within 10 px); at 3 px two sketches enclosed nothing. Per category at
+    /// 8: blob 0.987, fourleg 0.959, fruit 0.972, star 0.968, vase 0.975;
+    /// 207 of the 231 are at 0.95 or more. (Thickening every stroke by half
+    /// the gap instead, as before, gave 0.953 at 6 px.)
     pub close_gap_px: f64,
     /// Fewest enclosed pixels (not strokes) for a silhouette.
     pub min_enclosed_px: f64,
@@ -76,7 +89,8 @@ impl Default for SketchConfig {
             line_width_px: 1.25,
             supersample: 4,
             coverage: 0.5,
-            close_gap_px: 6.0,
+            keep_width_within_px: 0.5,
+            close_gap_px: 8.0,
             min_enclosed_px: 4.0,
             min_contrast: 32,
             max_side_px: 8192,
@@ -165,6 +179,9 @@ pub struct Prepared {
     pub scale: f64,
     /// Estimated stroke width in input pixels.
     pub stroke_width_px: f64,
+    /// Whether the strokes were thinned and redrawn `line_width_px` wide
+    /// (false: already that wide, resampled as drawn).
+    pub restroked: bool,
     /// Whether the strokes were darker than the paper.
     pub dark_on_light: bool,
 }
@@ -184,6 +201,29 @@ impl Binary {
             && (x as usize) < self.width
             && (y as usize) < self.height
             && self.on[y as usize * self.width + x as usize]
+    }
+
+    /// Positions of the edges between set and unset pixels: along x
+    /// (within rows) and along y (within columns), in input pixels; at most
+    /// about 20 000 of each, evenly taken.
+    fn edges(&self) -> (Vec<f64>, Vec<f64>) {
+        let (mut xs, mut ys) = (Vec::new(), Vec::new());
+        for y in 0..self.height {
+            for x in 0..self.width {
+                let on = self.on[y * self.width + x];
+                if x > 0 && on != self.on[y * self.width + x - 1] {
+                    xs.push(x as f64 - 0.5);
+                }
+                if y > 0 && on != self.on[(y - 1) * self.width + x] {
+                    ys.push(y as f64 - 0.5);
+                }
+            }
+        }
+        let thin = |v: Vec<f64>| {
+            let step = v.len().div_ceil(20_000).max(1);
+            v.into_iter().step_by(step).collect::<Vec<_>>()
+        };
+        (thin(xs), thin(ys))
     }
 
     /// Inclusive bounding box (x0, y0, x1, y1) of the set pixels.
@@ -247,24 +287,29 @@ pub fn prepare_bytes(
     };
     let scale = cfg.target_extent_px / extent;
     let centre = ((bx.0 + bx.2) as f64 / 2.0, (bx.1 + bx.3) as f64 / 2.0);
-    let grid = Grid::new(cfg.supersample, scale, centre);
+    let grid = Grid::aligned(cfg.supersample, scale, centre, &strokes);
+    let scale = grid.scale;
     let cells = grid.resample(&strokes, true);
     let skeleton = thin(&cells, grid.side);
-    let line_cells = widen(&skeleton, grid.side, cfg.line_width_px * cfg.supersample as f64 / 2.0);
-    let sketch = grid.reduce(&line_cells, cfg.coverage);
+    let restroked = (stroke_width * scale - cfg.line_width_px).abs() > cfg.keep_width_within_px;
+    let sketch = if restroked {
+        grid.reduce(&widen(&skeleton, grid.side, cfg.line_width_px * cfg.supersample as f64 / 2.0), cfg.coverage)
+    } else {
+        grid.reduce(&cells, cfg.coverage)
+    };
     let mask = match &given {
         Some((m, _)) => grid.reduce(&grid.resample(m, false), 0.5),
         None => {
             let (inside, enclosed_cells) =
-                flood_silhouette(&skeleton, grid.side, cfg.close_gap_px * cfg.supersample as f64 / 2.0);
+                flood_silhouette(&cells, &skeleton, cfg.supersample, stroke_width * scale, cfg.close_gap_px);
             let enclosed_px = enclosed_cells as f64 / (cfg.supersample * cfg.supersample) as f64;
             if enclosed_px < cfg.min_enclosed_px {
                 return Err(err(name, SketchErrorKind::EnclosesNothing { enclosed_px }));
             }
-            grid.reduce(&inside, 0.5)
+            grid.reduce_weights(&inside, 0.5)
         }
     };
-    Ok(Prepared { sketch, mask, scale, stroke_width_px: stroke_width, dark_on_light: strokes.dark_on_light })
+    Ok(Prepared { sketch, mask, scale, stroke_width_px: stroke_width, restroked, dark_on_light: strokes.dark_on_light })
 }
 
 /// Decodes PNG or JPEG into grey levels, alpha composited on the background.
@@ -427,6 +472,13 @@ fn stroke_width(b: &Binary) -> f64 {
     (2.0 * ridge[ridge.len() / 2] - 1.0).max(1.0)
 }
 
+/// How far (relative) [`Grid::aligned`] looks from the box-derived scale
+/// for one that puts an enlarged raster's pixels on whole output pixels:
+/// the box of a dataset sketch's strokes, less their width, differs from
+/// its mask's extent by up to 1 %.
+const SCALE_SEARCH: f64 = 0.015;
+const SCALE_STEP: f64 = 0.0005;
+
 /// The fine grid: `side = 128 * supersample` cells over the output frame,
 /// mapped onto the input by the crop-and-scale transform.
 struct Grid {
@@ -441,6 +493,64 @@ struct Grid {
 impl Grid {
     fn new(ss: usize, scale: f64, centre: (f64, f64)) -> Self {
         Self { ss, side: 128 * ss, scale, centre }
+    }
+
+    /// The grid that puts the strokes' edges nearest the output pixels'
+    /// edges. A drawing that is an enlarged raster (a dataset sketch saved
+    /// at 3x) then lands pixel on pixel: centred on its box, it can sit half
+    /// a pixel off, and every line would straddle two pixels and come out
+    /// thicker; scaled by its strokes' box, its scale can be 1 % off, and
+    /// the lines drift by a pixel towards the edges.
+    /// - The offset is searched in eighths of an output pixel, from -3/8
+    ///   to 1/2 along each axis, and kept only for a clear gain (10 %), so
+    ///   drawings without a pixel grid stay put.
+    /// - The scale is searched within `SCALE_SEARCH` of `scale` and kept
+    ///   only where the edges then fall on pixel edges at least twice as
+    ///   well: a drawing with a pixel grid.
+    fn aligned(ss: usize, scale: f64, centre: (f64, f64), strokes: &Binary) -> Self {
+        let (along_x, along_y) = strokes.edges();
+        let c = crate::front::CENTRE;
+        // Summed distance, in output pixels, of the edges from the nearest pixel edge.
+        let cost = |edges: &[f64], at: f64, scale: f64| {
+            edges
+                .iter()
+                .map(|&e| {
+                    let t = (e - at) * scale + c - 0.5;
+                    (t - t.round()).abs()
+                })
+                .sum::<f64>()
+        };
+        // The best offset along one axis, and its cost.
+        let phase = |edges: &[f64], at: f64, scale: f64| {
+            let mut pick = (at, cost(edges, at, scale));
+            for k in [1, -1, 2, -2, 3, -3, 4] {
+                let moved = at + k as f64 / 8.0 / scale;
+                let v = cost(edges, moved, scale);
+                if v < 0.9 * pick.1 {
+                    pick = (moved, v);
+                }
+            }
+            pick
+        };
+        let fit = |scale: f64| {
+            let ((x, cx), (y, cy)) = (phase(&along_x, centre.0, scale), phase(&along_y, centre.1, scale));
+            ((x, y), cx + cy)
+        };
+        let (at, least) = fit(scale);
+        let mut pick = (scale, at, least);
+        let steps = (SCALE_SEARCH / SCALE_STEP).round() as i64;
+        for k in -steps..=steps {
+            let s = scale * (1.0 + k as f64 * SCALE_STEP);
+            let (at, v) = fit(s);
+            if v < pick.2 {
+                pick = (s, at, v);
+            }
+        }
+        if pick.2 < 0.5 * least {
+            Self::new(ss, pick.0, pick.1)
+        } else {
+            Self::new(ss, scale, at)
+        }
     }
 
     /// Input position of cell (row a, column b)'s centre.
@@ -488,15 +598,22 @@ impl Grid {
 
     /// 128x128 image: 255 where at least `share` of a pixel's cells are set.
     fn reduce(&self, cells: &[bool], share: f64) -> GrayImage {
-        let need = (share * (self.ss * self.ss) as f64).ceil() as usize;
+        let w: Vec<f32> = cells.iter().map(|&c| c as u8 as f32).collect();
+        self.reduce_weights(&w, share)
+    }
+
+    /// 128x128 image: 255 where a pixel's cells' weights sum to at least
+    /// `share` of its cell count (and to more than zero).
+    fn reduce_weights(&self, cells: &[f32], share: f64) -> GrayImage {
+        let need = (share * (self.ss * self.ss) as f64) as f32;
         GrayImage::from_fn(128, 128, |x, y| {
-            let mut n = 0;
+            let mut n = 0.0f32;
             for a in y as usize * self.ss..(y as usize + 1) * self.ss {
                 for b in x as usize * self.ss..(x as usize + 1) * self.ss {
-                    n += cells[a * self.side + b] as usize;
+                    n += cells[a * self.side + b];
                 }
             }
-            Luma([if n >= need.max(1) { 255 } else { 0 }])
+            Luma([if n >= need && n > 0.0 { 255 } else { 0 }])
         })
     }
 }
@@ -566,39 +683,178 @@ fn widen(cells: &[bool], side: usize, radius: f64) -> Vec<bool> {
     d2.pixels().map(|p| p[0] <= radius * radius).collect()
 }
 
-/// The silhouette on the fine grid. Gaps up to `2 radius` cells are
-/// closed by thickening the centre lines by `radius` before a 4-connected
-/// flood from the border, then growing the flooded outside back by
-/// `radius`: a closing of the outline as a barrier. (A plain morphological
-/// closing of thin strokes does not bridge a gap between two collinear
-/// dashes: a disc touching the gap from the side misses both.) What the
-/// grown outside does not cover is the object, centre lines included.
-/// Also returns the count of enclosed cells: those neither on the
-/// thickened lines nor reached by the flood.
-fn flood_silhouette(skeleton: &[bool], side: usize, radius: f64) -> (Vec<bool>, usize) {
-    let k = radius.round().clamp(0.0, 250.0) as u8;
-    let pad = k as usize + 1;
-    let s = (side + 2 * pad) as u32;
-    let at = |x: u32, y: u32| {
-        let (x, y) = (x as usize, y as usize);
-        x >= pad && y >= pad && x < side + pad && y < side + pad && skeleton[(y - pad) * side + (x - pad)]
+/// Gaussian blur of the strokes whose ridge is taken as their middle (see
+/// [`flood_silhouette`]). 0.5 px evens out the 1- and 2-pixel steps of a
+/// rasterised 1.25 px line; over every 7th sample of the example shards
+/// (`examples/gap_sweep.rs`) it raised the mean mask IoU from 0.966
+/// (nearest side by distance alone) to 0.971, and 0.75 or 1 px lowered it.
+const RIDGE_SIGMA_PX: f64 = 0.5;
+
+/// A stroke cell is on an outline (between the outside and the enclosed
+/// cells) when its distances to both sum to at most the stroke width plus
+/// this; strokes inside the object (creases, suggestive contours) are not.
+const BOUNDARY_MARGIN_PX: f64 = 1.0;
+
+/// The silhouette on the fine grid (`128 ss` cells a side), as a weight
+/// per cell (0, 1/2 or 1), and the count of enclosed cells (neither stroke
+/// nor reached from the border).
+///
+/// 1. **Barrier:** the strokes as drawn, plus a straight link from every
+///    free end of the centre lines to the nearest centre-line cell within
+///    `gap_px` that is not its own stroke's (not within `3 gap_px` along
+///    the line). Outlines are open where a contour was trimmed or hidden;
+///    joining ends, rather than thickening every stroke until the gaps
+///    close, keeps narrow spaces between parts (a leg and the body)
+///    outside and thin parts whole.
+/// 2. **Flood:** a 4-connected flood from the border (imageproc) over the
+///    rest is the outside; an 8-connected barrier stops it.
+/// 3. **Stroke cells:** the silhouette's edge runs along an outline's
+///    middle. A cell of an outline stroke is inside when it lies on the
+///    inner side of the stroke's ridge, the ridge of the strokes blurred by
+///    [`RIDGE_SIGMA_PX`]: the ink rises towards the outside there (the
+///    blur's gradient against the gradient of distance-to-outside minus
+///    distance-to-enclosed). The blur averages along the line, so a line
+///    rasterised in 1- and 2-pixel steps splits where its centre is rather
+///    than at each pixel's middle. Other stroke cells (and those with no
+///    gradient) go to the nearer of the enclosed cells and the outside,
+///    half when equally near.
+fn flood_silhouette(strokes: &[bool], skeleton: &[bool], ss: usize, stroke_px: f64, gap_px: f64) -> (Vec<f32>, usize) {
+    let side = 128 * ss;
+    let gap = gap_px * ss as f64;
+    let mut barrier = strokes.to_vec();
+    for (from, to) in end_links(skeleton, side, gap) {
+        for (a, b) in line_cells(from, to) {
+            barrier[a * side + b] = true;
+        }
+    }
+    // One cell of padding so the flood goes round objects touching the frame.
+    let s = side as u32 + 2;
+    let at = |x: u32, y: u32| x >= 1 && y >= 1 && x <= side as u32 && y <= side as u32;
+    let idx = |x: u32, y: u32| (y as usize - 1) * side + (x as usize - 1);
+    let mut img = GrayImage::from_fn(s, s, |x, y| Luma([if at(x, y) && barrier[idx(x, y)] { 255 } else { 0 }]));
+    imageproc::drawing::flood_fill_mut(&mut img, 0, 0, Luma([128u8]));
+    let region = |code: u8| {
+        GrayImage::from_fn(side as u32, side as u32, |x, y| {
+            Luma([if img.get_pixel(x + 1, y + 1)[0] == code { 255 } else { 0 }])
+        })
     };
-    let lines = GrayImage::from_fn(s, s, |x, y| Luma([if at(x, y) { 255 } else { 0 }]));
-    let mut barrier = if k > 0 { imageproc::morphology::dilate(&lines, Norm::L2, k) } else { lines };
-    imageproc::drawing::flood_fill_mut(&mut barrier, 0, 0, Luma([128u8]));
-    let outside = GrayImage::from_fn(s, s, |x, y| Luma([if barrier.get_pixel(x, y)[0] == 128 { 255 } else { 0 }]));
-    let outside = if k > 0 { imageproc::morphology::dilate(&outside, Norm::L2, k) } else { outside };
-    let mut inside = vec![false; side * side];
-    let mut enclosed = 0;
-    for a in 0..side {
-        for b in 0..side {
-            let (x, y) = ((b + pad) as u32, (a + pad) as u32);
-            inside[a * side + b] = outside.get_pixel(x, y)[0] == 0;
-            // Neither the thickened lines nor reached by the flood.
-            if barrier.get_pixel(x, y)[0] == 0 {
-                enclosed += 1;
+    let (outside, enclosed) = (region(128), region(0));
+    let n_enclosed = enclosed.pixels().filter(|p| p[0] > 0).count();
+    let d_out = euclidean_squared_distance_transform(&outside);
+    let d_in = euclidean_squared_distance_transform(&enclosed);
+    let ss = ss as f64;
+    let band = (stroke_px + BOUNDARY_MARGIN_PX) * ss;
+    let ink = image::ImageBuffer::<Luma<f32>, Vec<f32>>::from_fn(side as u32, side as u32, |x, y| {
+        Luma([barrier[y as usize * side + x as usize] as u8 as f32])
+    });
+    let blurred = imageproc::filter::gaussian_blur_f32(&ink, (RIDGE_SIGMA_PX * ss) as f32);
+    let depth = |x: i64, y: i64| {
+        let (x, y) = (x.clamp(0, side as i64 - 1) as u32, y.clamp(0, side as i64 - 1) as u32);
+        d_out.get_pixel(x, y)[0].sqrt() - d_in.get_pixel(x, y)[0].sqrt()
+    };
+    let ink_at = |x: i64, y: i64| {
+        let (x, y) = (x.clamp(0, side as i64 - 1) as u32, y.clamp(0, side as i64 - 1) as u32);
+        blurred.get_pixel(x, y)[0] as f64
+    };
+    let weights = (0..side * side)
+        .map(|k| {
+            let (x, y) = ((k % side) as u32, (k / side) as u32);
+            if !barrier[k] {
+                return if enclosed.get_pixel(x, y)[0] > 0 { 1.0 } else { 0.0 };
+            }
+            let (o, i) = (d_out.get_pixel(x, y)[0], d_in.get_pixel(x, y)[0]);
+            // A stroke between the outside and the enclosed cells: the
+            // side of its blurred ridge (where the ink rises) decides.
+            if n_enclosed > 0 && o.sqrt() + i.sqrt() <= band {
+                let (xi, yi) = (x as i64, y as i64);
+                let g = (ink_at(xi + 1, yi) - ink_at(xi - 1, yi)) * (depth(xi + 1, yi) - depth(xi - 1, yi))
+                    + (ink_at(xi, yi + 1) - ink_at(xi, yi - 1)) * (depth(xi, yi + 1) - depth(xi, yi - 1));
+                if g.abs() > 1e-9 {
+                    return if g < 0.0 { 1.0 } else { 0.0 };
+                }
+            }
+            if n_enclosed == 0 || i > o {
+                0.0
+            } else if i < o {
+                1.0
+            } else {
+                0.5
+            }
+        })
+        .collect();
+    (weights, n_enclosed)
+}
+
+/// Links (end cell, target cell) from each free end of the centre lines
+/// (a cell with one 8-neighbour) to the nearest centre-line cell within
+/// `gap` cells that is more than `3 gap` cells away along the lines.
+fn end_links(skeleton: &[bool], side: usize, gap: f64) -> Vec<((usize, usize), (usize, usize))> {
+    let on = |a: i64, b: i64| {
+        a >= 0 && b >= 0 && (a as usize) < side && (b as usize) < side && skeleton[a as usize * side + b as usize]
+    };
+    let neighbours = |a: i64, b: i64| {
+        (-1i64..=1)
+            .flat_map(move |da| (-1i64..=1).map(move |db| (a + da, b + db)))
+            .filter(move |&(x, y)| (x, y) != (a, b))
+    };
+    let r = gap.ceil() as i64;
+    let own_steps = (3.0 * gap).ceil() as u32;
+    // Steps along the lines from the current end; u32::MAX where unvisited.
+    let mut steps = vec![u32::MAX; side * side];
+    let mut links = Vec::new();
+    for a in 0..side as i64 {
+        for b in 0..side as i64 {
+            if !on(a, b) || neighbours(a, b).filter(|&(x, y)| on(x, y)).count() != 1 {
+                continue;
+            }
+            // Breadth-first along the lines: the end's own stroke.
+            let mut visited = vec![(a, b)];
+            steps[a as usize * side + b as usize] = 0;
+            let mut k = 0;
+            while k < visited.len() {
+                let (x, y) = visited[k];
+                let d = steps[x as usize * side + y as usize];
+                k += 1;
+                if d >= own_steps {
+                    continue;
+                }
+                for (nx, ny) in neighbours(x, y) {
+                    if on(nx, ny) && steps[nx as usize * side + ny as usize] == u32::MAX {
+                        steps[nx as usize * side + ny as usize] = d + 1;
+                        visited.push((nx, ny));
+                    }
+                }
+            }
+            let mut best: Option<(i64, (i64, i64))> = None;
+            for x in a - r..=a + r {
+                for y in b - r..=b + r {
+                    let d2 = (x - a).pow(2) + (y - b).pow(2);
+                    if on(x, y)
+                        && steps[x as usize * side + y as usize] == u32::MAX
+                        && (d2 as f64) <= gap * gap
+                        && best.is_none_or(|(bd, _)| d2 < bd)
+                    {
+                        best = Some((d2, (x, y)));
+                    }
+                }
+            }
+            if let Some((_, (x, y))) = best {
+                links.push(((a as usize, b as usize), (x as usize, y as usize)));
+            }
+            for (x, y) in visited {
+                steps[x as usize * side + y as usize] = u32::MAX;
             }
         }
     }
-    (inside, enclosed)
+    links
+}
+
+/// The cells of an 8-connected straight line from `p` to `q`, both included.
+fn line_cells(p: (usize, usize), q: (usize, usize)) -> impl Iterator<Item = (usize, usize)> {
+    let (da, db) = (q.0 as f64 - p.0 as f64, q.1 as f64 - p.1 as f64);
+    let n = da.abs().max(db.abs()) as usize;
+    (0..=n).map(move |k| {
+        let t = if n == 0 { 0.0 } else { k as f64 / n as f64 };
+        ((p.0 as f64 + t * da).round() as usize, (p.1 as f64 + t * db).round() as usize)
+    })
 }

@@ -128,19 +128,6 @@ fn round_trip(sketch: &GrayImage, mask: &GrayImage, with_mask: bool) -> Back {
     }
 }
 
-/// The fixtures' least mask IoU when the silhouette is flooded from the
-/// strokes. The dachshund's legs and the bottle's base have open outlines
-/// in the NPR sketch (contours end where they turn away or are hidden),
-/// wider than the gap closing, so the flood cuts into them (measured
-/// 0.898 and 0.949); with the mask given every fixture comes back whole.
-fn least_flooded_iou(fixture: &str) -> f64 {
-    match fixture {
-        f if f.starts_with("fourleg") => 0.88,
-        f if f.starts_with("vase") => 0.94,
-        _ => 0.95,
-    }
-}
-
 #[test]
 fn dataset_sketches_come_back_from_a_3x_jpeg() {
     for f in FIXTURES {
@@ -153,17 +140,13 @@ fn dataset_sketches_come_back_from_a_3x_jpeg() {
                 b.mask_iou, b.sketch_iou, b.sketch_iou_1px, b.prepared.scale, b.prepared.stroke_width_px
             );
             assert!(b.prepared.dark_on_light);
-            let least = if with_mask { 0.95 } else { least_flooded_iou(f) };
-            assert!(b.mask_iou >= least, "{f}: mask IoU {}", b.mask_iou);
-            if with_mask || least >= 0.95 {
-                assert!(b.sketch_iou_1px >= 0.95, "{f}: sketch IoU within 1 px {}", b.sketch_iou_1px);
-            }
-            if with_mask {
-                // The mask fixes the crop exactly (scale 1/3, no sub-pixel shift):
-                // the lines come back pixel for pixel but for the redrawing.
-                assert!((b.prepared.scale - 1.0 / 3.0).abs() < 1e-12);
-                assert!(b.sketch_iou >= 0.85, "{f}: sketch IoU {}", b.sketch_iou);
-            }
+            assert!(!b.prepared.restroked, "{f}: the dataset's lines are already the dataset's width");
+            assert!(b.mask_iou >= 0.95, "{f} (mask given: {with_mask}): mask IoU {}", b.mask_iou);
+            // The mask's box, or the strokes' box and their pixel grid (the
+            // scale within 0.05 % of 1/3, see `Grid::aligned`), fix the crop:
+            // the lines come back pixel for pixel.
+            assert!((b.prepared.scale - 1.0 / 3.0).abs() < 2e-4, "{f}: scale {}", b.prepared.scale);
+            assert!(b.sketch_iou >= 0.95, "{f} (mask given: {with_mask}): sketch IoU {}", b.sketch_iou);
         }
     }
 }
@@ -289,4 +272,66 @@ fn bad_inputs_get_their_message() {
     let mask = png(&DynamicImage::ImageLuma8(GrayImage::from_pixel(64, 64, Luma([0]))));
     let e = prepare_bytes(&sketch, "s.png", Some((&mask, "m.png")), &cfg).unwrap_err();
     assert!(e.to_string().starts_with("m.png: mask is 64x64 pixels, the sketch 128x128"), "{e}");
+}
+
+/// 1.25 px lines (4x4 coverage 1/2, as the NPR stage draws) where `dist`,
+/// the distance in pixels to the drawn curves, is at most 0.625.
+fn line_drawing(dist: impl Fn(f64, f64) -> f64) -> GrayImage {
+    GrayImage::from_fn(128, 128, |x, y| {
+        let mut n = 0;
+        for a in 0..4 {
+            for b in 0..4 {
+                let (u, v) = (x as f64 - 0.375 + b as f64 * 0.25, y as f64 - 0.375 + a as f64 * 0.25);
+                n += (dist(u, v) <= 0.625) as usize;
+            }
+        }
+        Luma([if n >= 8 { 255 } else { 0 }])
+    })
+}
+
+#[test]
+fn stroke_ends_are_joined_and_narrow_spaces_stay_outside() {
+    // A circle of radius 40 with a 5 px gap at the top.
+    let circle = line_drawing(|u, v| {
+        let (dx, dy) = (u - 63.5, v - 63.5);
+        let r = (dx * dx + dy * dy).sqrt();
+        if dy < 0.0 && dx.abs() < 2.5 {
+            f64::INFINITY
+        } else {
+            (r - 40.0).abs()
+        }
+    });
+    let disc = mask_from(|u, v| (u - 63.5).powi(2) + (v - 63.5).powi(2) <= 1600.0);
+    let input = png(&DynamicImage::ImageLuma8(circle));
+    let cfg = SketchConfig { target_extent_px: extent(&disc), ..SketchConfig::default() };
+    let p = prepare_bytes(&input, "open-circle.png", None, &cfg).unwrap();
+    let got = iou(&p.mask, &disc);
+    println!("circle with a 5 px gap: mask IoU {got:.4}");
+    assert!(got >= 0.97, "{got}");
+    let short = SketchConfig { close_gap_px: 3.0, ..cfg.clone() };
+    let e = prepare_bytes(&input, "open-circle.png", None, &short).unwrap_err();
+    assert!(matches!(e.kind, SketchErrorKind::EnclosesNothing { .. }), "{e}");
+    // Two closed boxes 3.6 px apart (off the pixel centres): the space between them is outside (a
+    // closing of every stroke by the gap width would fill it).
+    let boxes = [(30.3, 20.3, 61.7, 99.7), (65.3, 20.3, 96.7, 99.7)];
+    let edge = |u: f64, v: f64, (x0, y0, x1, y1): (f64, f64, f64, f64)| {
+        let (dx, dy) = ((u - x0).min(x1 - u), (v - y0).min(y1 - v));
+        if dx >= 0.0 && dy >= 0.0 {
+            dx.min(dy)
+        } else {
+            (dx.min(0.0).powi(2) + dy.min(0.0).powi(2)).sqrt()
+        }
+    };
+    let drawing = line_drawing(|u, v| edge(u, v, boxes[0]).min(edge(u, v, boxes[1])));
+    let truth = mask_from(|u, v| boxes.iter().any(|&(x0, y0, x1, y1)| u > x0 && u < x1 && v > y0 && v < y1));
+    let cfg = SketchConfig { target_extent_px: extent(&truth), ..SketchConfig::default() };
+    let p = prepare_bytes(&png(&DynamicImage::ImageLuma8(drawing)), "two-boxes.png", None, &cfg).unwrap();
+    // The drawing's box is centred in the frame: compare at the best shift.
+    let (dx, dy) = best_shift(&truth, &p.mask);
+    let got = iou(&shifted(&truth, dx, dy), &p.mask);
+    let (gx0, gx1) = ((63 + dx) as u32, (64 + dx) as u32);
+    let between = (25..96).filter(|&y| p.mask.get_pixel(gx0, y)[0] > 0 || p.mask.get_pixel(gx1, y)[0] > 0).count();
+    println!("two boxes 3.6 px apart: mask IoU {got:.4}, {between} rows filled between them");
+    assert_eq!(between, 0);
+    assert!(got >= 0.97, "{got}");
 }

@@ -7,13 +7,16 @@
 # Writes tests/bench/results/ablation.md.
 #
 #   tests/bench/sd_ablation.sh [PSB_ZIP] [STEPS]
+#
+# VARIANTS (default: all five) picks the variants trained; the eval folders
+# (report.md, gallery.png, plots) stay under $WORK/eval.
 set -euo pipefail
 ZIP=${1:-../shared/data/MeshsegBenchmark-1.0.zip}
 STEPS=${2:-200}
 SR_STEPS=${SR_STEPS:-300}
 WORK=${WORK:-/tmp/rdsr-ablation}
 BIN=target/release
-RESULT=tests/bench/results/ablation.md
+RESULT=${RESULT:-tests/bench/results/ablation.md}
 mkdir -p "$WORK/col"
 unzip -q -j -o "$ZIP" $(for i in $(seq 381 400); do echo "MeshsegBenchmark-1.0/data/off/$i.off"; done) -d "$WORK/col"
 make --no-print-directory render COLLECTION="$WORK/col" OUT="$WORK/out" -j2 > "$WORK/render.log"
@@ -22,7 +25,8 @@ SHARDS="$WORK/out/shards"
 t0=$(date +%s)
 [ -e "$WORK/runs/sr/checkpoints/latest" ] || \
   $BIN/rdsr-train sr --config configs/sr-small.toml --shards "$SHARDS" --out "$WORK/runs/sr" --steps "$SR_STEPS" --quiet
-for v in baseline conf srnet nd full; do
+VARIANTS=${VARIANTS:-baseline conf srnet nd full}
+for v in $VARIANTS; do
   s=$(date +%s)
   [ -e "$WORK/runs/sd-$v/checkpoints/latest" ] || \
     $BIN/rdsr-train sd --config configs/sd-small.toml --shards "$SHARDS" --sr "$WORK/runs/sr" \
@@ -47,8 +51,8 @@ print(f"(`configs/sd-small.toml`, 32x32, batch 8) for {steps} steps from the sam
 print(f"(`configs/sr-small.toml`, {sr_steps} steps on the same shards); `rdsr-eval` on the 216 test samples")
 print(f"(2000 points a surface). The paper trains 800 epochs at 128x128 on eight V100s: these figures are a")
 print(f"CPU-budget ranking, not a reproduction. Whole script: {secs/60:.0f} min.\n")
-print("| method | depth error (mean) | normal distance, deg (mean) | six-view IoU | mask IoU | train s | paper depth / normal |")
-print("|---|---:|---:|---:|---:|---:|---|")
+print("| method | depth error | mask IoU | normal distance, deg | Chamfer-L2 | F@1% | F@2% | six-view IoU | train s | paper depth / normal |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
 for m in ["sphere", "inflate", "baseline", "conf", "srnet", "nd", "full"]:
     p = f"{work}/eval/{m}/samples.csv"
     if not os.path.exists(p):
@@ -56,6 +60,8 @@ for m in ["sphere", "inflate", "baseline", "conf", "srnet", "nd", "full"]:
     rows = list(csv.DictReader(open(p)))
     f = lambda k: statistics.fmean(float(r[k]) for r in rows if r[k] not in ("", "NaN", "nan"))
     pd = paper.get(m, ("-", "-"))
-    print(f"| {m} | {f('depth_error'):.4f} | {f('normal_distance_deg'):.1f} | {f('iou_mean'):.3f} | {f('mask_iou'):.3f} | {times.get(m, '-')} | {pd[0]} / {pd[1]} |")
+    print(f"| {m} | {f('depth_error'):.4f} | {f('mask_iou'):.3f} | {f('normal_distance_deg'):.1f} | {f('chamfer_l2'):.4f} "
+          f"| {f('fscore_0.01'):.3f} | {f('fscore_0.02'):.3f} | {f('iou_mean'):.3f} | {times.get(m, '-')} | {pd[0]} / {pd[1]} |")
+print("\nAll figures are means over the test samples (`rdsr-eval`'s report.md has medians and per-sample rows).")
 PY
 cat "$RESULT"
