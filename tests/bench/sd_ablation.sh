@@ -38,13 +38,17 @@ done
 for m in sphere inflate; do
   $BIN/rdsr-eval --shards "$SHARDS" --split test --method $m --points 2000 --quiet --out "$WORK/eval/$m"
 done
-python3 - "$WORK" "$STEPS" "$SR_STEPS" "$(( $(date +%s) - t0 ))" > "$RESULT" <<'PY'
+python3 - "$WORK" "$STEPS" "$SR_STEPS" "$(( $(date +%s) - t0 ))" "$VARIANTS" > "$RESULT" <<'PY'
 import csv, statistics, sys, platform, os, datetime
 work, steps, sr_steps, secs = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+variants = sys.argv[5].split()
 paper = {"baseline": ("0.015", "10.5"), "full": ("0.014", "8.7")}
 times = dict(l.split() for l in open(f"{work}/train_seconds.txt")) if os.path.exists(f"{work}/train_seconds.txt") else {}
 cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
-print("# Ablation at CPU scale (the paper's Table 3, four-legs)\n")
+if len(variants) == 5:
+    print("# Ablation at CPU scale (the paper's Table 3, four-legs)\n")
+else:
+    print(f"# Four-legs at CPU scale: {', '.join(variants)} against the sphere and the inflation\n")
 print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `tests/bench/sd_ablation.sh`.")
 print(f"Princeton four-legs (PSB 381-400, 16/2/2 objects, 108 samples each): every variant trains the CPU preset")
 print(f"(`configs/sd-small.toml`, 32x32, batch 8) for {steps} steps from the same seed, with the same frozen SR-Net")
@@ -53,7 +57,7 @@ print(f"(2000 points a surface). The paper trains 800 epochs at 128x128 on eight
 print(f"CPU-budget ranking, not a reproduction. Whole script: {secs/60:.0f} min.\n")
 print("| method | depth error | mask IoU | normal distance, deg | Chamfer-L2 | F@1% | F@2% | six-view IoU | train s | paper depth / normal |")
 print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-for m in ["sphere", "inflate", "baseline", "conf", "srnet", "nd", "full"]:
+for m in ["sphere", "inflate"] + variants:
     p = f"{work}/eval/{m}/samples.csv"
     if not os.path.exists(p):
         continue
