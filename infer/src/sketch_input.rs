@@ -65,11 +65,11 @@ pub struct SketchConfig {
     /// visibility or the kr < 0 trim cuts a contour (the gear fixture has
     /// one of 4.5 px). Default 8: over every 7th sample of the example
     /// shards (231) drawn as 3x dark-on-white JPEGs (`examples/gap_sweep.rs`),
-    /// 3, 4, 6, 8, 10 and 12 px gave mean mask IoUs of 0.943, 0.964, 0.971,
-    /// 0.972, 0.972 and 0.972 against the dataset masks (best placement
+    /// 3, 4, 6, 8, 10 and 12 px gave mean mask IoUs of 0.952, 0.974, 0.981,
+    /// 0.982, 0.982 and 0.982 against the dataset masks (best placement
     /// within 10 px); at 3 px two sketches enclosed nothing. Per category at
-    /// 8: blob 0.987, fourleg 0.959, fruit 0.972, star 0.968, vase 0.975;
-    /// 207 of the 231 are at 0.95 or more. (Thickening every stroke by half
+    /// 8: blob 0.995, fourleg 0.967, fruit 0.984, star 0.976, vase 0.987;
+    /// 221 of the 231 are at 0.95 or more. (Thickening every stroke by half
     /// the gap instead, as before, gave 0.953 at 6 px.)
     pub close_gap_px: f64,
     /// Fewest enclosed pixels (not strokes) for a silhouette.
@@ -686,8 +686,9 @@ fn widen(cells: &[bool], side: usize, radius: f64) -> Vec<bool> {
 /// Gaussian blur of the strokes whose ridge is taken as their middle (see
 /// [`flood_silhouette`]). 0.5 px evens out the 1- and 2-pixel steps of a
 /// rasterised 1.25 px line; over every 7th sample of the example shards
-/// (`examples/gap_sweep.rs`) it raised the mean mask IoU from 0.966
-/// (nearest side by distance alone) to 0.971, and 0.75 or 1 px lowered it.
+/// (`examples/gap_sweep.rs`, before the scale search of [`Grid::aligned`])
+/// it raised the mean mask IoU from 0.966 (nearest side by distance alone)
+/// to 0.971, and 0.75 or 1 px lowered it.
 const RIDGE_SIGMA_PX: f64 = 0.5;
 
 /// A stroke cell is on an outline (between the outside and the enclosed
