@@ -100,7 +100,8 @@ impl Reconstructor {
         }
     }
 
-    fn mesh(&self, sketch: &Path, prepared: &crate::sketch_input::Prepared) -> Result<Mesh3> {
+    /// The mesh; with `preview`, SR-Net's sketch of it as well (learned path).
+    fn mesh(&self, sketch: &Path, prepared: &crate::sketch_input::Prepared, preview: bool) -> Result<Mesh3> {
         match self {
             Reconstructor::Inflate(icfg) => {
                 let i = inflate(&prepared.mask, icfg).with_context(|| format!("{}: inflation", sketch.display()))?;
@@ -109,9 +110,13 @@ impl Reconstructor {
             }
             Reconstructor::Learned(l) => {
                 let size = prepared.sketch.width() as usize;
-                let (mesh, normals, sr) = l
-                    .reconstruct_with_sketch(prepared.sketch.as_raw(), prepared.mask.as_raw(), size)
-                    .with_context(|| format!("{}: SD-Net", sketch.display()))?;
+                let (sk, mk) = (prepared.sketch.as_raw(), prepared.mask.as_raw());
+                let (mesh, normals, sr) = if preview {
+                    l.reconstruct_with_sketch(sk, mk, size)
+                } else {
+                    l.reconstruct(sk, mk, size).map(|(m, n)| (m, n, Err("no preview".to_string())))
+                }
+                .with_context(|| format!("{}: SD-Net", sketch.display()))?;
                 Ok(Mesh3 { mesh, normals, regions: 1, sr: sr.map(|v| (v, l.resolution)) })
             }
         }
@@ -120,7 +125,7 @@ impl Reconstructor {
 
 fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &Reconstructor) -> Result<Done> {
     let prepared = prepare_file(sketch, args.mask.as_deref(), scfg)?;
-    let inflated = rec.mesh(sketch, &prepared)?;
+    let inflated = rec.mesh(sketch, &prepared, args.preview)?;
     let stem = sketch.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sketch".into());
     let out = args.out.join(format!("{stem}.{}", args.format.extension()));
     write_mesh(&out, &inflated.mesh, &inflated.normals, args.format)?;

@@ -40,8 +40,8 @@ impl Learned {
     /// The mesh (in the front camera's frame and the dataset's scale) and
     /// its vertex normals for a `size x size` sketch and mask (L8, 255 = set).
     pub fn reconstruct(&self, sketch: &[u8], mask: &[u8], size: usize) -> Result<(Mesh, Vec<DVec3>)> {
-        let (m, n, _) = self.reconstruct_with_sketch(sketch, mask, size)?;
-        Ok((m, n))
+        let r = self.run.lock().unwrap().reconstruct(sketch, mask, size, false)?;
+        Ok((Mesh::new(r.positions, r.faces), r.normals))
     }
 
     /// [`Learned::reconstruct`], with the frozen SR-Net's sketch of the
@@ -52,7 +52,7 @@ impl Learned {
         mask: &[u8],
         size: usize,
     ) -> Result<(Mesh, Vec<DVec3>, SrSketch)> {
-        let r = self.run.lock().unwrap().reconstruct(sketch, mask, size)?;
+        let r = self.run.lock().unwrap().reconstruct(sketch, mask, size, true)?;
         Ok((Mesh::new(r.positions, r.faces), r.normals, r.sr_sketch))
     }
 }

@@ -241,6 +241,12 @@ impl Context {
 
     /// The model's prediction from sketches and masks `[B, 1, r, r]`.
     pub fn predict(&self, model: &SdModel, sketch: Tensor<4>, mask: Tensor<4>) -> Prediction {
+        let confidence = model.conf.as_ref().map(|c| c.forward(sketch.clone()));
+        Prediction { confidence, ..self.predict_mesh(model, sketch, mask) }
+    }
+
+    /// [`Context::predict`] without the confidence maps (only the loss uses them).
+    pub fn predict_mesh(&self, model: &SdModel, sketch: Tensor<4>, mask: Tensor<4>) -> Prediction {
         let [b, _, r, _] = sketch.dims();
         let device = sketch.device();
         let v = self.template.vertex_count();
@@ -258,8 +264,7 @@ impl Context {
         let facing = (normals.clone() * (eye - coarse.clone().detach())).sum_dim(2).greater_elem(0.0).float();
         let d = pool::sample(displacement.clone(), self.proj.grid(coarse.clone()));
         let verts = coarse.clone() + normals * (d * facing);
-        let confidence = model.conf.as_ref().map(|c| c.forward(sketch));
-        Prediction { coarse, verts, displacement, confidence }
+        Prediction { coarse, verts, displacement, confidence: None }
     }
 }
 
@@ -662,8 +667,9 @@ pub struct Reconstruction {
 impl SdRun {
     /// The mesh of one sketch and its mask (`size x size` L8, 255 = line /
     /// object; `size` a multiple of the model's resolution, e.g. the
-    /// shards' 128), reduced as the trainer streams them.
-    pub fn reconstruct(&self, sketch: &[u8], mask: &[u8], size: usize) -> Result<Reconstruction> {
+    /// shards' 128), reduced as the trainer streams them. SR-Net's sketch of
+    /// it is drawn only `with_sr_sketch` (a render and an SR-Net forward).
+    pub fn reconstruct(&self, sketch: &[u8], mask: &[u8], size: usize, with_sr_sketch: bool) -> Result<Reconstruction> {
         let r = self.config.model.resolution;
         if !size.is_multiple_of(r) || sketch.len() != size * size || mask.len() != size * size {
             bail!("the sketch and mask must be {size}x{size}, a multiple of the model's {r}x{r}");
@@ -672,9 +678,10 @@ impl SdRun {
         let t = |v: Vec<f32>| Tensor::<4>::from_data(TensorData::new(v, [1, 1, r, r]), &device);
         let s = t(crate::data::reduce_l8(sketch, size, r, true));
         let m = t(crate::data::reduce_l8(mask, size, r, false));
-        let p = self.ctx.predict(&self.model, s, m);
+        let p = self.ctx.predict_mesh(&self.model, s, m);
         let normals = vertex_normals(p.verts.clone(), &self.ctx.topo.corners);
         let sr_sketch = match &self.sr {
+            _ if !with_sr_sketch => Err("not asked for".to_string()),
             Ok(sr) => {
                 let front = self.ctx.renderer.front(p.verts.clone())?;
                 let sk = channel(&sr.forward(front.normal), SKETCH);
