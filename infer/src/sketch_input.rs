@@ -289,9 +289,11 @@ pub fn prepare_bytes(
     let centre = ((bx.0 + bx.2) as f64 / 2.0, (bx.1 + bx.3) as f64 / 2.0);
     let grid = Grid::aligned(cfg.supersample, scale, centre, &strokes);
     let scale = grid.scale;
-    let cells = grid.resample(&strokes, true);
-    let skeleton = thin(&cells, grid.side);
     let restroked = (stroke_width * scale - cfg.line_width_px).abs() > cfg.keep_width_within_px;
+    // Strokes kept as drawn are at least 3/4 px wide: nearest sampling keeps
+    // them whole, and splatting would widen them.
+    let cells = grid.resample(&strokes, restroked);
+    let skeleton = thin(&cells, grid.side);
     let sketch = if restroked {
         grid.reduce(&widen(&skeleton, grid.side, cfg.line_width_px * cfg.supersample as f64 / 2.0), cfg.coverage)
     } else {
