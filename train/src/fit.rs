@@ -6,6 +6,7 @@
 //! move a mesh where the dataset's cameras say it is.
 
 use crate::backend::Backend;
+use crate::engine::{points, to_host};
 use crate::render::Renderer;
 use crate::template::Template;
 use anyhow::{anyhow, bail, Context, Result};
@@ -150,7 +151,7 @@ pub fn fit(o: &FitOptions) -> Result<FitSummary> {
         if !value.is_finite() {
             bail!("the loss is {value} at step {step} (lower the learning rate?)");
         }
-        last_sil = sil.into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
+        last_sil = to_host(sil)?;
         let iou = six_view_iou(&last_sil, &target_host, 6);
         rows.push((step, value, iou));
         if step == o.steps {
@@ -163,8 +164,7 @@ pub fn fit(o: &FitOptions) -> Result<FitSummary> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let verts: Vec<f32> =
-        (base + model.delta.val()).into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
+    let verts = to_host(base + model.delta.val())?;
     write_outputs(o, &template, &verts, &rows, &target_host, &last_sil, (w, h))?;
     times.sort_by(f64::total_cmp);
     let (first, last) = (rows[0], rows[rows.len() - 1]);
@@ -187,8 +187,7 @@ fn write_outputs(
     (w, h): (usize, usize),
 ) -> Result<()> {
     use rdsr_formats::atomic::write_atomic;
-    let positions = verts.chunks(3).map(|p| glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
-    let mesh = rdsr_formats::Mesh::new(positions, template.faces.clone());
+    let mesh = rdsr_formats::Mesh::new(points(verts), template.faces.clone());
     let mut obj = Vec::new();
     rdsr_formats::obj::write_obj(&mesh, &mut obj)?;
     let path = o.out.join("fit.obj");

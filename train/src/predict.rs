@@ -74,7 +74,7 @@ pub fn predict(
     let x = read_normal(normal, r)?;
     let device = model.head.weight.device();
     let y = model.forward(Tensor::<4>::from_data(TensorData::new(x, [1, 3, r, r]), &device));
-    let v = y.into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
+    let v = crate::engine::to_host(y)?;
     let rr = r * r;
     write_atomic(out, &encode_l8(&to_l8(&v[SKETCH * rr..(SKETCH + 1) * rr], binary), r as u32, r as u32))?;
     if let Some(s) = silhouette {

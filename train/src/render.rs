@@ -134,8 +134,7 @@ impl Renderer {
         let b = self.check(&verts)?;
         let device = verts.device();
         let (w, h) = (self.front.width, self.front.height);
-        let host: Vec<f32> =
-            verts.clone().into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let host = crate::engine::to_host(verts.clone())?;
         let frags = zbuffer::rasterize(
             MeshBatch { vertices: &host, batch: b, faces: &self.faces },
             &self.front,

@@ -10,7 +10,7 @@ use crate::batch::TensorBatch;
 use crate::config::{DataConfig, TrainConfig};
 use crate::data::{Batches, EpochStream, HostBatch, Split};
 use crate::engine::run::{self, validation_options, RunOptions, RunSummary};
-use crate::engine::{checkpoint, materialize, scalar, Metrics, Task, Terms};
+use crate::engine::{checkpoint, materialize, points, scalar, to_host, Metrics, Task, Terms};
 use crate::losses::sd::{masked_l1, sd_loss, Predicted, SdLossConfig, Targets, TERMS};
 use crate::losses::sr::channel;
 use crate::nets::confidence::{ConfidenceConfig, ConfidenceNet};
@@ -568,13 +568,11 @@ impl Task for SdTask {
             if let Some(s) = sketch_inner {
                 add("sketch_l1_inner", scalar(&s.reshape([1])), b);
             }
-            let verts: Vec<f32> =
-                p.verts.into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
+            let verts = to_host(p.verts)?;
             let hard = ctx.renderer.hard_silhouettes(&verts, b)?;
             let front = front.expect("validation renders the front");
-            let depth: Vec<f32> =
-                front.depth.into_data().convert::<f32>().try_to_vec().map_err(|e| anyhow!("{e:?}"))?;
-            let pmask: Vec<f32> = front.mask.into_data().convert::<f32>().try_to_vec().map_err(|e| anyhow!("{e:?}"))?;
+            let depth = to_host(front.depth)?;
+            let pmask = to_host(front.mask)?;
             let metas: Vec<&rdsr_formats::meta::SampleMeta> = hb.meta.iter().flatten().map(|m| m.as_ref()).collect();
             let truths = if metas.len() == b { self.ground_truths(&metas) } else { Vec::new() };
             for k in 0..b {
@@ -603,11 +601,7 @@ impl Task for SdTask {
                 match truths.get(k) {
                     Some(Ok(gt)) => {
                         let nv = ctx.template.vertex_count();
-                        let pos = verts[k * nv * 3..(k + 1) * nv * 3]
-                            .chunks(3)
-                            .map(|c| glam::DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64))
-                            .collect();
-                        let pred = Mesh::new(pos, ctx.template.faces.clone());
+                        let pred = Mesh::new(points(&verts[k * nv * 3..(k + 1) * nv * 3]), ctx.template.faces.clone());
                         add("normal_distance_deg", compare_meshes(&pred, gt, &compare).normal_distance_deg, 1);
                     }
                     Some(Err(e)) => {
@@ -685,18 +679,14 @@ impl SdRun {
             Ok(sr) => {
                 let front = self.ctx.renderer.front(p.verts.clone())?;
                 let sk = channel(&sr.forward(front.normal), SKETCH);
-                sk.into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| format!("{e:?}"))
+                to_host(sk).map_err(|e| e.to_string())
             }
             Err(e) => Err(e.clone()),
         };
-        let host = |x: Tensor<3>| -> Result<Vec<glam::DVec3>> {
-            let v: Vec<f32> = x.into_data().convert::<f32>().try_to_vec().map_err(|e| anyhow!("{e:?}"))?;
-            Ok(v.chunks(3).map(|c| glam::DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64)).collect())
-        };
         Ok(Reconstruction {
-            positions: host(p.verts)?,
+            positions: points(&to_host(p.verts)?),
             faces: self.ctx.template.faces.clone(),
-            normals: host(normals)?,
+            normals: points(&to_host(normals)?),
             sr_sketch,
         })
     }

@@ -74,7 +74,7 @@ pub fn validate(
         let tb = TensorBatch::new(&hb, &device);
         let out = m.forward(tb.normal.clone());
         let v = sr_loss(out.clone(), &tb, &vgg, &cfg.loss).values();
-        let o = out.into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
+        let o = crate::engine::to_host(out)?;
         acc.add(&v, &o, &hb.sketch, &hb.has_sketch, &hb.mask, r);
     }
     Ok(acc.finish().named())
