@@ -166,11 +166,9 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
     if args.mask.is_some() && args.sketches.len() != 1 {
         bail!("--mask goes with exactly one sketch ({} given)", args.sketches.len());
     }
-    let rec = match (args.method, &args.model) {
-        (Method::Sdnet, Some(m)) => Reconstructor::Learned(Box::new(crate::learned::Learned::load(m)?)),
-        (Method::Sdnet, None) => bail!("--method sdnet needs --model <an rdsr-train sd run folder>"),
-        (Method::Inflate, Some(_)) => bail!("--model is only used with --method sdnet"),
-        (Method::Inflate, None) => Reconstructor::Inflate(InflateConfig {
+    let rec = match crate::learned::for_method(args.method == Method::Sdnet, args.model.as_deref())? {
+        Some(l) => Reconstructor::Learned(l),
+        None => Reconstructor::Inflate(InflateConfig {
             regions: match args.regions {
                 RegionsArg::All => Regions::All,
                 RegionsArg::Largest => Regions::Largest,

@@ -212,13 +212,11 @@ pub enum Predictor {
 impl Predictor {
     /// The predictor of `method` (`model`: the run folder of `sdnet`).
     pub fn new(method: EvalMethod, model: Option<&Path>) -> Result<Self> {
-        match (method, model) {
-            (EvalMethod::Sdnet, Some(m)) => Ok(Predictor::Sdnet(Box::new(crate::learned::Learned::load(m)?))),
-            (EvalMethod::Sdnet, None) => bail!("--method sdnet needs --model <an rdsr-train sd run folder>"),
-            (_, Some(_)) => bail!("--model is only used with --method sdnet"),
-            (EvalMethod::Inflate, None) => Ok(Predictor::Inflate),
-            (EvalMethod::Sphere, None) => Ok(Predictor::Sphere),
-        }
+        Ok(match crate::learned::for_method(method == EvalMethod::Sdnet, model)? {
+            Some(l) => Predictor::Sdnet(l),
+            None if method == EvalMethod::Sphere => Predictor::Sphere,
+            None => Predictor::Inflate,
+        })
     }
 }
 

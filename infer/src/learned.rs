@@ -3,7 +3,7 @@
 //! form, on the CPU. Its run folder also says how large the training masks
 //! were (their median extent), which the sketch preprocessing scales to.
 
-use anyhow::{Context as _, Result};
+use anyhow::{bail, Context as _, Result};
 use glam::DVec3;
 use rdsr_formats::Mesh;
 use rdsr_train::tasks::sd::{load_run, SdRun};
@@ -21,6 +21,18 @@ pub struct Learned {
     /// The median front-mask extent of the training masks, pixels at 128x128.
     pub median_extent: Option<f64>,
     pub resolution: usize,
+}
+
+/// The model a method needs: `model` loaded for `--method sdnet` (`sdnet`),
+/// none for the others. `--method sdnet` without `--model`, and `--model`
+/// with another method, are refused (`rdsr-infer` and `rdsr-eval` alike).
+pub fn for_method(sdnet: bool, model: Option<&Path>) -> Result<Option<Box<Learned>>> {
+    match (sdnet, model) {
+        (true, Some(m)) => Ok(Some(Box::new(Learned::load(m)?))),
+        (true, None) => bail!("--method sdnet needs --model <an rdsr-train sd run folder>"),
+        (false, Some(_)) => bail!("--model is only used with --method sdnet"),
+        (false, None) => Ok(None),
+    }
 }
 
 impl Learned {
