@@ -6,7 +6,7 @@ use glam::{DVec2, DVec3};
 use image::{GrayImage, Luma};
 use rdsr_formats::Mesh;
 use rdsr_infer::front;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 pub fn data(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
@@ -144,22 +144,7 @@ pub fn self_intersections(mesh: &Mesh) -> usize {
     hits
 }
 
-/// Renders one object of `data/example` (`category/name.off`) through the
-/// prep, views, sketch and render stages and writes the manifest: `out` is
-/// then an OUT folder (its object dealt to whatever split the list gives).
-pub fn render_example(out: &Path, category: &str, name: &str) {
-    let _ = std::fs::remove_dir_all(out);
-    let col = out.join("collection");
-    std::fs::create_dir_all(col.join(category)).unwrap();
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../data/example/{category}/{name}.off"));
-    std::fs::copy(example, col.join(format!("{category}/{name}.off"))).unwrap();
-    let cfg = rdsr_prep::config::PrepConfig::default();
-    let list = rdsr_prep::cli::list(&col, out, &cfg).unwrap();
-    let c = rdsr_prep::collection::Collection::open(&col).unwrap();
-    let entry = &list.objects[0];
-    rdsr_prep::object::prep_object(&c, entry, &cfg, out, true).unwrap();
-    rdsr_prep::object::views_object(entry, &cfg, out).unwrap();
-    rdsr_npr::stage::sketch::sketch_object(entry, out, &rdsr_npr::lines::config::NprConfig::default()).unwrap();
-    rdsr_npr::stage::render::render_object(entry, out).unwrap();
-    rdsr_npr::stage::manifest::write_manifest(out, serde_json::json!({"test": true})).unwrap();
-}
+#[path = "../../../tests/support/render_example.rs"]
+mod render_example;
+#[allow(unused_imports)] // not every test file renders
+pub use render_example::render_example;

@@ -161,23 +161,10 @@ pub fn write_manifest(dir: &Path, shards: Vec<(String, String, String, usize, Ve
     std::fs::write(dir.join("manifest.json"), serde_json::to_vec_pretty(&m).unwrap()).unwrap();
 }
 
-/// Renders one object of `data/example` (`category/name.off`) through the
-/// prep, views, sketch and render stages into `out`; returns its shard's path.
-pub fn render_example(out: &Path, category: &str, name: &str) -> PathBuf {
-    let col = out.join("collection");
-    std::fs::create_dir_all(col.join(category)).unwrap();
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/example");
-    std::fs::copy(example.join(category).join(format!("{name}.off")), col.join(category).join(format!("{name}.off")))
-        .unwrap();
-    let cfg = rdsr_prep::config::PrepConfig::default();
-    let list = rdsr_prep::cli::list(&col, out, &cfg).unwrap();
-    let c = rdsr_prep::collection::Collection::open(&col).unwrap();
-    let entry = &list.objects[0];
-    rdsr_prep::object::prep_object(&c, entry, &cfg, out, true).unwrap();
-    rdsr_prep::object::views_object(entry, &cfg, out).unwrap();
-    rdsr_npr::stage::sketch::sketch_object(entry, out, &rdsr_npr::lines::config::NprConfig::default()).unwrap();
-    rdsr_npr::stage::render::render_object(entry, out).unwrap()
-}
+#[path = "../../../tests/support/render_example.rs"]
+mod render_example;
+#[allow(unused_imports)] // not every test file renders
+pub use render_example::render_example;
 
 /// Re-packs `keys` of a rendered shard into a train shard (and the same into
 /// val); every sample keeps its sketch from the NPR stage.
