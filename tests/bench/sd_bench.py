@@ -237,37 +237,6 @@ def worker(args):
                 f = F.leaky_relu(g(f), 0.01)
             return torch.tanh(self.head(f)) * self.offset_scale
 
-    def double_conv(cin, cmid, cout, mom):
-        return nn.Sequential(
-            nn.Conv2d(cin, cmid, 3, padding=1, bias=False), nn.BatchNorm2d(cmid, momentum=mom), nn.ReLU(inplace=True),
-            nn.Conv2d(cmid, cout, 3, padding=1, bias=False), nn.BatchNorm2d(cout, momentum=mom), nn.ReLU(inplace=True))
-
-    class UNet(nn.Module):
-        """train/src/nets/unet.rs: max-pool downs, bilinear (aligned corners) ups, skip first."""
-
-        def __init__(self, c, cin, cout):
-            super().__init__()
-            enc, dec, mom = c["encoder_widths"], c["decoder_widths"], c.get("batch_norm_momentum", 0.1)
-            self.inc = double_conv(cin, enc[0], enc[0], mom)
-            self.downs = nn.ModuleList(double_conv(enc[k - 1], enc[k], enc[k], mom) for k in range(1, len(enc)))
-            ups, prev, levels = [], enc[len(dec)], len(dec)
-            for k in range(levels):
-                ci = prev + enc[levels - 1 - k]
-                ups.append(double_conv(ci, ci // 2, dec[k], mom))
-                prev = dec[k]
-            self.ups = nn.ModuleList(ups)
-            self.head = nn.Conv2d(dec[-1], cout, 1)
-
-        def forward(self, x):
-            skips = [self.inc(x)]
-            for d in self.downs:
-                skips.append(d(F.max_pool2d(skips[-1], 2)))
-            x = skips.pop()
-            for u in self.ups:
-                x = F.interpolate(x, scale_factor=2, mode="bilinear", align_corners=True)
-                x = u(torch.cat([skips.pop(), x], 1))
-            return self.head(x)
-
     class ConfidenceNet(nn.Module):
         def __init__(self, c):
             super().__init__()
@@ -289,13 +258,7 @@ def worker(args):
                 x = F.relu(u(x))
             return torch.sigmoid(self.head(x))
 
-    def vgg16_features():
-        cfg = [(3, 64), (64, 64), "M", (64, 128), (128, 128), "M", (128, 256), (256, 256), (256, 256), "M",
-               (256, 512), (512, 512), (512, 512)]
-        layers = []
-        for c in cfg:
-            layers += [nn.MaxPool2d(2)] if c == "M" else [nn.Conv2d(c[0], c[1], 3, padding=1), nn.ReLU()]
-        return nn.Sequential(*layers)
+    from torch_nets import UNet, vgg16_features, vgg_features
 
     sdnet = SdNet(m["sdnet"])
     dmnet = UNet(m["dm"], 2, 1)
@@ -338,20 +301,9 @@ def worker(args):
     g = torch.Generator().manual_seed(2)
     base_normal = torch.rand(b, 3, r, r, generator=g)
     base_sil = torch.rand(b, 6, r, r, generator=g) * 4 - 2
-    vmean = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
-    vstd = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
-    taps = {3, 8, 15, 22}  # relu1_2, relu2_2, relu3_3, relu4_3
 
     def feats(x):
-        x = (x.repeat(1, 3, 1, 1) - vmean) / vstd
-        out = []
-        for i, layer in enumerate(vgg):
-            x = layer(x)
-            if i in taps:
-                out.append(x)
-            if i == 22:
-                break
-        return out
+        return vgg_features(vgg, x)
 
     with torch.no_grad():
         target_feats = feats(sketch * lines)

@@ -41,68 +41,18 @@ def burn(args):
 
 def torch_bench(args):
     import torch
-    import torch.nn as nn
-    import torch.nn.functional as F
 
     torch.set_num_threads(2)
     torch.manual_seed(1)
 
-    def double_conv(cin, cmid, cout):
-        return nn.Sequential(
-            nn.Conv2d(cin, cmid, 3, padding=1, bias=False), nn.BatchNorm2d(cmid), nn.ReLU(inplace=True),
-            nn.Conv2d(cmid, cout, 3, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
-
-    class SrNet(nn.Module):
-        """The same U-Net as train/src/unet.rs (paper widths)."""
-
-        def __init__(self, enc=(64, 128, 256, 512, 512), dec=(256, 128, 64, 64)):
-            super().__init__()
-            self.inc = double_conv(3, enc[0], enc[0])
-            self.downs = nn.ModuleList(double_conv(enc[k - 1], enc[k], enc[k]) for k in range(1, len(enc)))
-            ups, prev, levels = [], enc[-1], len(dec)
-            for k in range(levels):
-                cin = prev + enc[levels - 1 - k]
-                ups.append(double_conv(cin, cin // 2, dec[k]))
-                prev = dec[k]
-            self.ups = nn.ModuleList(ups)
-            self.head = nn.Conv2d(dec[-1], 2, 1)
-
-        def forward(self, x):
-            skips = [self.inc(x)]
-            for d in self.downs:
-                skips.append(d(F.max_pool2d(skips[-1], 2)))
-            x = skips.pop()
-            for u in self.ups:
-                x = F.interpolate(x, scale_factor=2, mode="bilinear", align_corners=True)
-                x = u(torch.cat([skips.pop(), x], 1))
-            return torch.sigmoid(self.head(x))
-
-    def vgg16_features():
-        cfg = [(3, 64), (64, 64), "M", (64, 128), (128, 128), "M", (128, 256), (256, 256), (256, 256), "M",
-               (256, 512), (512, 512), (512, 512)]
-        layers = []
-        for c in cfg:
-            layers += [nn.MaxPool2d(2)] if c == "M" else [nn.Conv2d(c[0], c[1], 3, padding=1), nn.ReLU()]
-        m = nn.Sequential(*layers)
-        for p in m.parameters():
-            p.requires_grad_(False)
-        return m
+    from torch_nets import SR_PAPER, UNet, vgg16_features, vgg_features
 
     vgg = vgg16_features()
-    taps = {3, 8, 15, 22}  # after relu1_2, relu2_2, relu3_3, relu4_3
-    mean = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
-    std = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
 
     def feats(x):
-        x = (x.repeat(1, 3, 1, 1) - mean) / std
-        out = []
-        for i, layer in enumerate(vgg):
-            x = layer(x)
-            if i in taps:
-                out.append(x)
-        return out
+        return vgg_features(vgg, x)
 
-    model = SrNet()
+    model = UNet(SR_PAPER, 3, 2)  # SR-Net: the sigmoid is applied to its logits below
     params = sum(p.numel() for p in model.parameters())
     opt = torch.optim.Adam(model.parameters(), lr=1e-4)
     b, r = args.batch, 128
@@ -112,7 +62,7 @@ def torch_bench(args):
 
     def step(full):
         t = time.perf_counter()
-        out = model(x)
+        out = torch.sigmoid(model(x))
         loss = (out[:, 0:1] - sketch).abs().mean() + (out[:, 1:2] - mask).abs().mean()
         if full:
             with torch.no_grad():
@@ -132,7 +82,7 @@ def torch_bench(args):
     with torch.no_grad():
         for k in range(args.inference_runs + 1):
             t = time.perf_counter()
-            model(one)
+            torch.sigmoid(model(one))
             if k:
                 inf.append(time.perf_counter() - t)
     return {"version": torch.__version__, "threads": torch.get_num_threads(), "parameters": params,
