@@ -751,14 +751,11 @@ fn flood_silhouette(strokes: &[bool], skeleton: &[bool], ss: usize, stroke_px: f
         Luma([barrier[y as usize * side + x as usize] as u8 as f32])
     });
     let blurred = imageproc::filter::gaussian_blur_f32(&ink, (RIDGE_SIGMA_PX * ss) as f32);
-    let depth = |x: i64, y: i64| {
-        let (x, y) = (x.clamp(0, side as i64 - 1) as u32, y.clamp(0, side as i64 - 1) as u32);
-        d_out.get_pixel(x, y)[0].sqrt() - d_in.get_pixel(x, y)[0].sqrt()
-    };
-    let ink_at = |x: i64, y: i64| {
-        let (x, y) = (x.clamp(0, side as i64 - 1) as u32, y.clamp(0, side as i64 - 1) as u32);
-        blurred.get_pixel(x, y)[0] as f64
-    };
+    // Cell coordinates clamped to the grid (the gradients' edge cells).
+    let clamp = |v: i64| v.clamp(0, side as i64 - 1) as u32;
+    let depth =
+        |x: i64, y: i64| d_out.get_pixel(clamp(x), clamp(y))[0].sqrt() - d_in.get_pixel(clamp(x), clamp(y))[0].sqrt();
+    let ink_at = |x: i64, y: i64| blurred.get_pixel(clamp(x), clamp(y))[0] as f64;
     let weights = (0..side * side)
         .map(|k| {
             let (x, y) = ((k % side) as u32, (k / side) as u32);
