@@ -42,7 +42,7 @@ EVAL_SPLIT ?= test
 export COLLECTION OUT CONFIG NPR_CONFIG BIN
 
 KEEP := $(if $(KEEP_GOING),--keep-going,)
-BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview $(BIN)/rdsr-eval $(BIN)/rdsr-infer
+BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview $(BIN)/rdsr-eval $(BIN)/rdsr-infer $(BIN)/rdsr-train
 
 .PHONY: all preview eval eval-inflate eval-sphere prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr train-sd reconstruct test test-rust test-python bench bench-train bench-soft bench-sd fuzz fetch-psb zoo clean venv
 
@@ -75,8 +75,12 @@ reconstruct: train-sd eval-inflate eval-sphere
 	@echo "method  $$(grep -m1 '^| category' $(OUT)/eval/sdnet/report.md)"
 	@for m in sdnet inflate sphere; do echo "$$m  $$(grep -m1 '^| all' $(OUT)/eval/$$m/report.md)"; done
 
+# Every binary in one cargo invocation, so that the trainer and the other
+# binaries share one feature set and one build of Burn (built separately,
+# rdsr-train and rdsr-infer each recompiled gemm, burn-flex and the Burn
+# crates above them).
 bins:
-	$(CARGO) build --release --locked -p rdsr-prep -p rdsr-npr -p rdsr-infer
+	$(CARGO) build --release --locked -p rdsr-prep -p rdsr-npr -p rdsr-infer -p rdsr-train
 
 $(BINS): bins
 
@@ -117,8 +121,7 @@ render: sketches-objects
 
 # --- training ----------------------------------------------------------------
 
-train-bin:
-	$(CARGO) build --release --locked -p rdsr-train
+train-bin: bins
 
 # SR-Net on the shards of OUT into OUT/runs/sr (config, metrics.csv, loss.png,
 # checkpoints). An interrupted run resumes from its newest checkpoint; a

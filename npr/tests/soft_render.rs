@@ -1,11 +1,11 @@
-//! The soft silhouette and the visibility buffer of the differentiable
-//! renderer: analytic values, gradients against central finite differences
+//! The silhouettes (SoftRas' soft union and the antialiased hard outline)
+//! and the visibility buffer of the differentiable renderer: analytic values, gradients against central finite differences
 //! in f64 (random small meshes and cameras, with faces that cross the
 //! support radius, the image border and the near plane), bits that do not
 //! depend on the thread count, and bad geometry that is skipped and
 //! counted without NaN.
 
-use rdsr_npr::render::soft::{backward, forward, MeshBatch, SoftCamera, SoftConfig};
+use rdsr_npr::render::soft::{backward, forward, MeshBatch, Silhouette, SoftCamera, SoftConfig};
 use rdsr_npr::render::zbuffer::{bary_backward, barycentrics, rasterize};
 
 /// A small deterministic generator (SplitMix64), so the cases never change.
@@ -107,7 +107,7 @@ fn silhouette_gradients_match_central_differences() {
     let mut rng = Rng(7);
     // Faces from sub-pixel to several pixels, some crossing the border (spread
     // reaches outside the 32 px image at distance 3) and the support radius.
-    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8 };
+    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8, silhouette: Silhouette::SoftUnion };
     let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
     let cams = [look_at([0.0, 0.0, 3.0], 32), look_at([3.0, 0.5, 0.2], 32), look_at([0.1, 3.0, 0.0], 32)];
     let state = forward(MeshBatch { vertices: &verts, batch: 2, faces: &faces }, &cams, &cfg).unwrap();
@@ -123,7 +123,7 @@ fn silhouette_gradients_match_central_differences() {
 fn near_plane_clipping_gradients_match_central_differences() {
     let mut rng = Rng(11);
     // Large triangles through the camera position: each crosses the near plane.
-    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8 };
+    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8, silhouette: Silhouette::SoftUnion };
     let mut verts = Vec::new();
     let n = 12;
     for _ in 0..n {
@@ -181,7 +181,7 @@ fn one_triangle_values() {
     let cam = look_at([0.0, 0.0, 3.0], 64);
     let verts: [f64; 9] = [-1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0, 1.0, 0.0];
     let faces = [[0u32, 1, 2]];
-    let cfg = SoftConfig { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16 };
+    let cfg = SoftConfig { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16, silhouette: Silhouette::SoftUnion };
     let s = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &cfg).unwrap();
     let at = |x: usize, y: usize| s.silhouettes[y * 64 + x];
     assert!((at(32, 32) - 1.0).abs() < 1e-12);
@@ -205,35 +205,36 @@ fn same_bits_for_any_thread_count() {
     let mut rng = Rng(5);
     let (verts, faces) = random_mesh(&mut rng, 3, 200, 1.0, 0.2);
     let cams = [look_at([0.0, 0.0, 3.0], 64), look_at([3.0, 0.0, 0.0], 64)];
-    let cfg = SoftConfig::default();
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let m = MeshBatch { vertices: &verts[..], batch: 3, faces: &faces };
-            let s = forward(m, &cams, &cfg).unwrap();
-            let g: Vec<f64> = s.silhouettes.iter().map(|v| v - 0.5).collect();
-            let grad = backward(&s, &cams, &cfg, &g).unwrap();
-            let fr = rasterize(m, &cams[0], 0.1).unwrap();
-            let gb = bary_backward(m, &cams[0], &fr.face, &fr.bary).unwrap();
-            (
-                s.silhouettes.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                grad.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-                fr,
-                gb.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-            )
-        })
-    };
-    let (a, b) = (run(1), run(3));
-    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3);
+    for cfg in [SoftConfig::default(), SoftConfig::soft_union(1e-4, 1e-4)] {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let m = MeshBatch { vertices: &verts[..], batch: 3, faces: &faces };
+                let s = forward(m, &cams, &cfg).unwrap();
+                let g: Vec<f64> = s.silhouettes.iter().map(|v| v - 0.5).collect();
+                let grad = backward(&s, &cams, &cfg, &g).unwrap();
+                let fr = rasterize(m, &cams[0], 0.1).unwrap();
+                let gb = bary_backward(m, &cams[0], &fr.face, &fr.bary).unwrap();
+                (
+                    s.silhouettes.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    grad.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    fr,
+                    gb.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                )
+            })
+        };
+        let (a, b) = (run(1), run(3));
+        assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3, "{:?}", cfg.silhouette);
+    }
 }
 
 #[test]
 fn bad_geometry_is_skipped_and_counted() {
     let cam = look_at([0.0, 0.0, 3.0], 32);
-    let cfg = SoftConfig::default();
-    let nan = f64::NAN;
-    let inf = f64::INFINITY;
-    #[rustfmt::skip]
+    for cfg in [SoftConfig::default(), SoftConfig::soft_union(1e-4, 1e-4)] {
+        let nan = f64::NAN;
+        let inf = f64::INFINITY;
+        #[rustfmt::skip]
     let verts = [
         nan, 0.0, 0.0,   0.5, 0.0, 0.0,   0.0, 0.5, 0.0,      // NaN vertex
         inf, 0.0, 0.0,   0.5, 0.1, 0.0,   0.0, 0.5, 0.0,      // infinite vertex
@@ -244,31 +245,32 @@ fn bad_geometry_is_skipped_and_counted() {
         40.0, 40.0, 0.0, 41.0, 40.0, 0.0, 40.0, 41.0, 0.0,    // leaves the image
         -0.2, -0.2, 0.0, 0.2, -0.2, 0.0,  0.0, 0.2, 0.0,      // fine
     ];
-    let faces: Vec<[u32; 3]> = (0..8).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
-    let s = forward(m, &[cam], &cfg).unwrap();
-    assert_eq!(s.skipped.non_finite, 2);
-    assert_eq!(s.skipped.degenerate, 3);
-    assert_eq!(s.skipped.behind_near, 1);
-    assert_eq!(s.skipped.off_image, 1);
-    assert!(s.silhouettes.iter().all(|v| v.is_finite()));
-    assert!(s.silhouettes.iter().any(|&v| v > 0.9), "the good face is drawn");
-    let g = vec![1.0; s.silhouettes.len()];
-    let grad = backward(&s, &[cam], &cfg, &g).unwrap();
-    assert!(grad.iter().all(|v| v.is_finite()));
-    assert!(grad[21 * 3..].iter().any(|&v| v != 0.0) && grad[..21 * 3].iter().all(|&v| v == 0.0));
-    let fr = rasterize(m, &cam, 0.1).unwrap();
-    assert_eq!(fr.non_finite, 2);
-    assert!(fr.bary.iter().chain(&fr.depth).all(|v| v.is_finite()));
-    assert!(fr.face.iter().all(|&f| f == u32::MAX || f == 7));
-    let gb = bary_backward(m, &cam, &fr.face, &vec![1.0; fr.bary.len()]).unwrap();
-    assert!(gb.iter().all(|v| v.is_finite()));
-    // Bad indices and shapes are errors, not panics.
-    assert!(forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &[[0, 1, 99]] }, &[cam], &cfg).is_err());
-    assert!(forward(MeshBatch { vertices: &verts[..5], batch: 1, faces: &faces }, &[cam], &cfg).is_err());
-    assert!(forward(m, &[], &cfg).is_err());
-    assert!(forward(m, &[cam], &SoftConfig { sigma: 0.0, ..cfg }).is_err());
-    assert!(backward(&s, &[cam], &cfg, &g[1..]).is_err());
+        let faces: Vec<[u32; 3]> = (0..8).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
+        let s = forward(m, &[cam], &cfg).unwrap();
+        assert_eq!(s.skipped.non_finite, 2);
+        assert_eq!(s.skipped.degenerate, 3);
+        assert_eq!(s.skipped.behind_near, 1);
+        assert_eq!(s.skipped.off_image, 1);
+        assert!(s.silhouettes.iter().all(|v| v.is_finite()));
+        assert!(s.silhouettes.iter().any(|&v| v > 0.9), "the good face is drawn");
+        let g = vec![1.0; s.silhouettes.len()];
+        let grad = backward(&s, &[cam], &cfg, &g).unwrap();
+        assert!(grad.iter().all(|v| v.is_finite()));
+        assert!(grad[21 * 3..].iter().any(|&v| v != 0.0) && grad[..21 * 3].iter().all(|&v| v == 0.0));
+        let fr = rasterize(m, &cam, 0.1).unwrap();
+        assert_eq!(fr.non_finite, 2);
+        assert!(fr.bary.iter().chain(&fr.depth).all(|v| v.is_finite()));
+        assert!(fr.face.iter().all(|&f| f == u32::MAX || f == 7));
+        let gb = bary_backward(m, &cam, &fr.face, &vec![1.0; fr.bary.len()]).unwrap();
+        assert!(gb.iter().all(|v| v.is_finite()));
+        // Bad indices and shapes are errors, not panics.
+        assert!(forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &[[0, 1, 99]] }, &[cam], &cfg).is_err());
+        assert!(forward(MeshBatch { vertices: &verts[..5], batch: 1, faces: &faces }, &[cam], &cfg).is_err());
+        assert!(forward(m, &[], &cfg).is_err());
+        assert!(forward(m, &[cam], &SoftConfig { sigma: 0.0, ..cfg }).is_err());
+        assert!(backward(&s, &[cam], &cfg, &g[1..]).is_err());
+    }
 }
 
 #[test]
@@ -278,7 +280,7 @@ fn small_sigma_thresholded_equals_the_hard_raster() {
     let mut rng = Rng(9);
     let (verts, faces) = random_mesh(&mut rng, 1, 300, 0.9, 0.15);
     let cam = look_at([0.3, 0.2, 3.0], 64);
-    let cfg = SoftConfig { sigma: 1e-9, eps: 1e-4, near: 0.1, tile: 16 };
+    let cfg = SoftConfig { sigma: 1e-9, eps: 1e-4, near: 0.1, tile: 16, silhouette: Silhouette::SoftUnion };
     let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
     let s = forward(m, &[cam], &cfg).unwrap();
     let fr = rasterize(m, &cam, 0.1).unwrap();
@@ -302,7 +304,7 @@ fn kernels_use_the_pinhole_projection() {
     let soft_cam = SoftCamera::from_camera(&cam);
     let pin = cam.pinhole();
     let w2c = cam.world_to_camera();
-    let cfg = SoftConfig { sigma: 1e-9, ..SoftConfig::default() };
+    let cfg = SoftConfig::soft_union(1e-9, 1e-4);
     let c2w = w2c.inverse();
     for (i, j, depth) in [(20usize, 31usize, 2.7), (7, 3, 3.4), (40, 44, 2.2)] {
         // A small triangle (about 0.3 px) around the point Pinhole puts on pixel (i, j)'s ray
@@ -334,5 +336,139 @@ fn kernels_use_the_pinhole_projection() {
         let along = ray * (hit.z / ray.z);
         assert!((hit - along).length() < 1e-12, "hit {hit} is off the pixel ray {ray}");
         assert!((fr.depth[k] + hit.z).abs() < 1e-12);
+    }
+}
+
+// --- the antialiased hard outline (Silhouette::Antialias) --------------------
+
+#[test]
+fn antialiased_gradients_match_central_differences() {
+    // Overlapping random triangles from sub-pixel to several pixels, some
+    // crossing the image border; the value is piecewise smooth (it jumps only
+    // where two adjustments meet at a corner pixel), so central differences
+    // with a tiny step see the analytic derivative.
+    let mut rng = Rng(17);
+    let cfg = SoftConfig { tile: 8, ..SoftConfig::default() };
+    let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
+    let cams = [look_at([0.0, 0.0, 3.0], 32), look_at([3.0, 0.5, 0.2], 32), look_at([0.1, 3.0, 0.0], 32)];
+    let state = forward(MeshBatch { vertices: &verts, batch: 2, faces: &faces }, &cams, &cfg).unwrap();
+    assert!(state.pairs > 200, "the case must have outline crossings ({})", state.pairs);
+    assert!(state.silhouettes.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
+    let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
+    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
+    let (global, local) = compare(&analytic, |x| loss(x, 2, &faces, &cams, &cfg, &g), &verts, 1e-7);
+    println!("antialiased gradient: max error {global:.2e} of the largest gradient, worst relative {local:.2e}");
+    assert!(global < 1e-4 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+}
+
+#[test]
+fn antialiased_near_plane_gradients_match_central_differences() {
+    let mut rng = Rng(11);
+    let cfg = SoftConfig { near: 0.5, tile: 8, ..SoftConfig::default() };
+    let mut verts = Vec::new();
+    let n = 12;
+    for _ in 0..n {
+        let z = [rng.range(2.2, 2.8), rng.range(2.6, 3.4), rng.range(3.3, 3.9)];
+        for k in 0..3 {
+            verts.extend([rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), z[k]]);
+        }
+    }
+    let faces: Vec<[u32; 3]> = (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let cams = [look_at([0.0, 0.0, 3.0], 24)];
+    let state = forward(MeshBatch { vertices: &verts, batch: 1, faces: &faces }, &cams, &cfg).unwrap();
+    assert!(state.skipped.clipped > 0 && state.pairs > 0);
+    let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
+    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
+    let (global, local) = compare(&analytic, |x| loss(x, 1, &faces, &cams, &cfg, &g), &verts, 1e-7);
+    println!("antialiased near-plane gradient: max error {global:.2e}, worst relative {local:.2e}");
+    assert!(global < 1e-4 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+}
+
+/// A closed polygon of `n` triangles around `centre` (a disc of radius `r`),
+/// twice: front and back, as a closed mesh is seen.
+fn double_disc(centre: [f64; 2], r: f64, n: usize) -> (Vec<f64>, Vec<[u32; 3]>) {
+    let mut verts = Vec::new();
+    let mut faces = Vec::new();
+    for (layer, z) in [0.05, -0.05].into_iter().enumerate() {
+        let base = (verts.len() / 3) as u32;
+        verts.extend([centre[0], centre[1], z]);
+        for k in 0..n {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            verts.extend([centre[0] + r * a.cos(), centre[1] + r * a.sin(), z]);
+        }
+        for k in 0..n as u32 {
+            let (i, j) = (base + 1 + k, base + 1 + (k + 1) % n as u32);
+            faces.push(if layer == 0 { [base, i, j] } else { [base, j, i] });
+        }
+    }
+    (verts, faces)
+}
+
+#[test]
+fn antialiased_silhouettes_keep_the_size_that_the_union_loses() {
+    // A disc of 200 thin triangles, front and back (a closed mesh's two
+    // layers), at many sub-pixel positions: the antialiased silhouette's mass
+    // is the disc's area in pixels (within 0.3% on average), its hard
+    // threshold the pixel centres it covers; SoftRas' union at the paper's
+    // blur is larger, and it grows with the number of faces.
+    let cam = look_at([0.0, 0.0, 3.0], 64);
+    // The outline is the front layer's (z = 0.05, 2.95 from the eye); the
+    // polygon's area is (n / 2) sin(2 pi / n) r^2.
+    let (r, n) = (0.4 * cam.fx / 2.95, 200);
+    let area_px = 0.5 * n as f64 * (std::f64::consts::TAU / n as f64).sin() * r * r;
+    let mut rng = Rng(23);
+    let (mut aa, mut union) = (0.0, 0.0);
+    let cases = 64;
+    let mut spread = (f64::INFINITY, f64::NEG_INFINITY);
+    for _ in 0..cases {
+        let centre = [rng.range(-0.05, 0.05), rng.range(-0.05, 0.05)];
+        let (verts, faces) = double_disc(centre, 0.4, n);
+        let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
+        let s = forward(m, &[cam], &SoftConfig::default()).unwrap();
+        let fr = rasterize(m, &cam, 0.1).unwrap();
+        // Away from the outline (all four neighbours alike) the value is the hard raster's.
+        let hard = |x: usize, y: usize| fr.face[y * 64 + x] != u32::MAX;
+        for y in 1..63 {
+            for x in 1..63 {
+                let h = hard(x, y);
+                if [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)].iter().all(|&(i, j)| hard(i, j) == h) {
+                    assert_eq!(s.silhouettes[y * 64 + x], if h { 1.0 } else { 0.0 });
+                }
+            }
+        }
+        let mass = s.silhouettes.iter().sum::<f64>() / area_px;
+        spread = (spread.0.min(mass), spread.1.max(mass));
+        aa += mass;
+        let u = forward(m, &[cam], &SoftConfig::soft_union(1e-4, 1e-4)).unwrap();
+        union += u.silhouettes.iter().filter(|&&v| v >= 0.5).count() as f64 / area_px;
+    }
+    let (aa, union) = (aa / cases as f64, union / cases as f64);
+    println!(
+        "mass / area: antialiased {aa:.4} (cases {:.4}..{:.4}), soft union thresholded {union:.4}",
+        spread.0, spread.1
+    );
+    assert!((aa - 1.0).abs() < 3e-3, "antialiased mass {aa:.4} of the area");
+    assert!(union > 1.03, "the union's bias is gone? {union:.4}");
+}
+
+#[test]
+fn antialiased_edge_is_the_box_coverage_along_the_axis() {
+    // A large square, its right edge at x = 20 + f pixels: the pixel pair
+    // (20, 21) in every row it spans carries the coverage, S(20) = 0.5 + f
+    // for f < 0.5, S(21) = f - 0.5 above; rows above and below are exact.
+    let cam = look_at([0.0, 0.0, 3.0], 48);
+    for f in [0.1, 0.3, 0.49, 0.51, 0.8] {
+        let x_edge = (20.0 + f - cam.cx) / cam.fx * 3.0;
+        let (x0, y0, y1) = ((5.0 - cam.cx) / cam.fx * 3.0, -0.6, 0.6);
+        let verts = [x0, y0, 0.0, x_edge, y0, 0.0, x_edge, y1, 0.0, x0, y1, 0.0];
+        let faces = [[0u32, 1, 2], [0, 2, 3]];
+        let s = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &SoftConfig::default())
+            .unwrap();
+        let row = 24 * 48;
+        let (a, b) = (s.silhouettes[row + 20], s.silhouettes[row + 21]);
+        let want = if f < 0.5 { (0.5 + f, 0.0) } else { (1.0, f - 0.5) };
+        assert!((a - want.0).abs() < 1e-9 && (b - want.1).abs() < 1e-9, "f {f}: S = ({a}, {b}), want {want:?}");
+        assert_eq!(s.silhouettes[row + 19], 1.0);
+        assert_eq!(s.silhouettes[row + 22], 0.0);
     }
 }

@@ -20,7 +20,7 @@ RESULT=${RESULT:-tests/bench/results/ablation.md}
 mkdir -p "$WORK/col"
 unzip -q -j -o "$ZIP" $(for i in $(seq 381 400); do echo "MeshsegBenchmark-1.0/data/off/$i.off"; done) -d "$WORK/col"
 make --no-print-directory render COLLECTION="$WORK/col" OUT="$WORK/out" -j2 > "$WORK/render.log"
-cargo build --release --locked -p rdsr-train -p rdsr-infer
+make --no-print-directory bins
 SHARDS="$WORK/out/shards"
 t0=$(date +%s)
 [ -e "$WORK/runs/sr/checkpoints/latest" ] || \

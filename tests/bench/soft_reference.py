@@ -17,6 +17,21 @@ The formula, evaluated densely over every pixel-face pair in float64:
 7. S = 1 - prod_f (1 - D), computed as 1 - exp(sum_f -softplus(x)) over the
    kept pairs.
 
+With `"silhouette": "antialias"` in the case, the antialiased hard outline
+(npr/src/render/antialias.rs, after Laine et al. 2020) instead, written
+densely and without the renderer's binning or tiles:
+
+1. as above, screen triangles in pixels; a pixel is covered when its centre
+   is inside or on some triangle (either winding);
+2. for every horizontally or vertically adjacent pair with one covered pixel
+   p and one uncovered q, every triangle's parameter interval of the segment
+   p + s (q - p) (Cyrus-Beck over its three edge lines), merged from s = 0
+   (gaps up to 1e-3 px, rounding at shared edges, joined):
+   the covered run ends at alpha < 1 on some triangle's edge (a, b), where
+   alpha = -cross(b - a, p - a) / cross(b - a, q - p);
+3. S = clamp(covered + sum of (alpha - 0.5) over the pairs, each added to p
+   when alpha < 0.5 and to q otherwise, 0, 1).
+
 Vertex gradients of L = sum(G * S) come from torch autograd. Pixels are
 processed in chunks (a bounded number of pixel-face pairs at a time); each
 chunk's graph is differentiated into the screen coordinates at once and freed,
@@ -86,6 +101,7 @@ def load_case(path):
         raw = json.load(fh)
     case = {
         "sigma": float(raw["sigma"]), "eps": float(raw["eps"]), "near": float(raw.get("near", 0.0)),
+        "silhouette": raw.get("silhouette", "soft_union"),
         "faces": torch.as_tensor(raw["faces"], dtype=torch.long).reshape(-1, 3),
         "vertices": torch.as_tensor(raw["vertices"], dtype=DTYPE),
         "cameras": [Camera.from_json(c) for c in raw["cameras"]],
@@ -103,6 +119,7 @@ def load_case(path):
 
 def case_to_json(case):
     out = {"sigma": case["sigma"], "eps": case["eps"], "near": case["near"],
+           "silhouette": case.get("silhouette", "soft_union"),
            "faces": case["faces"].tolist(), "vertices": case["vertices"].tolist(),
            "cameras": [c.to_json() for c in case["cameras"]]}
     for key in ("grad_output", "silhouettes", "grad_vertices"):
@@ -236,6 +253,98 @@ def render_image(verts, faces, cam, sigma, eps, grad_image=None, chunk_pairs=DEF
     return out
 
 
+# Faces that share an edge meet there only up to rounding: a gap of up to this
+# many pixels between two intervals does not end a covered run (as the renderer).
+AA_JOIN = 1e-3
+
+
+def render_image_antialias(verts, faces, cam, grad_image=None):
+    """The antialiased silhouette [H, W] of one mesh in one camera and, when
+    grad_image is given, d sum(grad_image * S) / d verts [V, 3] (else None)."""
+    W, H = cam.width, cam.height
+    need_grad = grad_image is not None
+    v = verts.detach().clone().requires_grad_(need_grad)
+    with torch.set_grad_enabled(need_grad):
+        screen, _ = project(v, cam)
+        tri = screen[faces]
+    t = tri.detach()
+    e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    keep = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) != 0
+    ys, xs = torch.meshgrid(torch.arange(H, dtype=DTYPE), torch.arange(W, dtype=DTYPE), indexing="ij")
+    px, py = xs.reshape(-1, 1), ys.reshape(-1, 1)
+    crosses = []
+    for k in range(3):
+        a, b = t[:, k][None], t[:, (k + 1) % 3][None]
+        crosses.append((b[..., 0] - a[..., 0]) * (py - a[..., 1]) - (b[..., 1] - a[..., 1]) * (px - a[..., 0]))
+    c0, c1, c2 = crosses
+    inside = (((c0 >= 0) & (c1 >= 0) & (c2 >= 0)) | ((c0 <= 0) & (c1 <= 0) & (c2 <= 0))) & keep[None]
+    covered = inside.any(dim=1).reshape(H, W)
+    # Outward edge lines of every triangle: l(x) = n . x + c <= 0 inside (n not normalised).
+    sign = torch.sign(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    lines = []
+    for k in range(3):
+        a, b = t[:, k], t[:, (k + 1) % 3]
+        e = b - a
+        n = torch.stack([sign * e[:, 1], -sign * e[:, 0]], dim=1)
+        lines.append((n, -(n * a).sum(dim=1)))
+    adj = []  # (pixel index, alpha as a differentiable scalar)
+    for dy, dx in ((0, 1), (1, 0)):
+        for i in range(H - dy):
+            for j in range(W - dx):
+                ca, cb = bool(covered[i, j]), bool(covered[i + dy, j + dx])
+                if ca == cb:
+                    continue
+                (pi, pj), (qi, qj) = ((i, j), (i + dy, j + dx)) if ca else ((i + dy, j + dx), (i, j))
+                p = torch.tensor([pj, pi], dtype=DTYPE)
+                u = torch.tensor([qj - pj, qi - pi], dtype=DTYPE)
+                s_in = torch.full((t.shape[0],), -math.inf, dtype=DTYPE)
+                s_out = torch.full((t.shape[0],), math.inf, dtype=DTYPE)
+                out_edge = torch.zeros(t.shape[0], dtype=torch.long)
+                hit = keep.clone()
+                for k, (n, c) in enumerate(lines):
+                    at = n @ p + c
+                    rate = n @ u
+                    hit &= ~((rate == 0) & (at > 0))
+                    s = torch.where(rate != 0, -at / torch.where(rate != 0, rate, torch.ones_like(rate)), s_in)
+                    s_in = torch.where(rate < 0, torch.maximum(s_in, s), s_in)
+                    better = (rate > 0) & (s < s_out)
+                    s_out = torch.where(better, s, s_out)
+                    out_edge = torch.where(better, torch.full_like(out_edge, k), out_edge)
+                ok = hit & (s_in <= s_out) & (s_out >= 0) & (s_in <= 1) & torch.isfinite(s_out)
+                cand = sorted((float(s_in[f]), f) for f in torch.nonzero(ok).flatten().tolist())
+                reach, best = 0.0, None
+                for si, f in cand:
+                    if si > reach + AA_JOIN:
+                        break
+                    if best is None or float(s_out[f]) > reach:
+                        reach, best = max(reach, float(s_out[f])), f
+                if best is None or reach >= 1:
+                    continue
+                k = int(out_edge[best])
+                a, b = tri[best, k], tri[best, (k + 1) % 3]
+                e = b - a
+                num = e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])
+                den = e[0] * u[1] - e[1] * u[0]
+                alpha = -num / den
+                pix = (pi * W + pj) if reach < 0.5 else (qi * W + qj)
+                adj.append((pix, alpha))
+    with torch.set_grad_enabled(need_grad):
+        sil = covered.reshape(-1).to(DTYPE)
+        if adj:
+            index = torch.tensor([a for a, _ in adj], dtype=torch.long)
+            sil = sil.index_add(0, index, torch.stack([al for _, al in adj]) - 0.5)
+        raw = sil
+        sil = sil.clamp(0.0, 1.0)
+    grad = None
+    if need_grad:
+        # The clamp passes no gradient where it is active (the renderer's rule: 0 < raw < 1).
+        live = ((raw.detach() > 0) & (raw.detach() < 1)).to(DTYPE)
+        if raw.requires_grad:
+            (raw * live * grad_image.reshape(-1).to(DTYPE)).sum().backward()
+        grad = v.grad if v.grad is not None else torch.zeros_like(v)
+    return sil.detach().reshape(H, W), grad
+
+
 def render_case(case, with_grad=True, chunk_pairs=DEFAULT_CHUNK_PAIRS, images=None, want_x=False,
                 progress=False):
     """Silhouettes [B, K, H, W] and vertex gradients [B, V, 3] (of sum(G * S),
@@ -255,8 +364,13 @@ def render_case(case, with_grad=True, chunk_pairs=DEFAULT_CHUNK_PAIRS, images=No
             g = None
             if with_grad:
                 g = case["grad_output"][b, k] if "grad_output" in case else torch.ones(H, W, dtype=DTYPE)
-            r = render_image(verts[b], faces, cams[k], case["sigma"], case["eps"], g, chunk_pairs,
-                             want_x=want_x)
+            if case.get("silhouette", "soft_union") == "antialias":
+                r = render_image_antialias(verts[b], faces, cams[k], g)
+                if want_x:  # no support cut: nothing is near one
+                    r = r + (torch.full((H, W), math.inf, dtype=DTYPE),)
+            else:
+                r = render_image(verts[b], faces, cams[k], case["sigma"], case["eps"], g, chunk_pairs,
+                                 want_x=want_x)
             sil[b, k] = r[0]
             if with_grad:
                 grad[b] += r[1]

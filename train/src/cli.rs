@@ -88,6 +88,22 @@ pub struct SdArgs {
     pub run: RunArgs,
 }
 
+/// `--silhouette`: the values of `rdsr_npr::render::soft::Silhouette`.
+#[derive(clap::ValueEnum, Debug, Clone, Copy)]
+pub enum SilhouetteArg {
+    Antialias,
+    SoftUnion,
+}
+
+impl From<SilhouetteArg> for rdsr_npr::render::soft::Silhouette {
+    fn from(a: SilhouetteArg) -> Self {
+        match a {
+            SilhouetteArg::Antialias => Self::Antialias,
+            SilhouetteArg::SoftUnion => Self::SoftUnion,
+        }
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// The shard folder (holds manifest.json).
@@ -103,7 +119,11 @@ pub struct FitArgs {
     /// Adam's learning rate on the vertex offsets.
     #[arg(long, default_value_t = 0.01)]
     pub lr: f64,
-    /// Soft silhouette sharpness sigma (NDC units squared).
+    /// How the silhouettes are rendered: the antialiased hard outline
+    /// (unbiased in size) or SoftRas' soft union (--sigma, --eps).
+    #[arg(long, value_enum, default_value_t = SilhouetteArg::Antialias)]
+    pub silhouette: SilhouetteArg,
+    /// Soft union sharpness sigma (NDC units squared).
     #[arg(long, default_value_t = 1e-4)]
     pub sigma: f64,
     /// Support cut of the soft silhouettes: a face counts where D >= eps.
@@ -281,17 +301,19 @@ pub fn main_with(cli: Cli) -> Result<i32> {
             let mut o = crate::fit::FitOptions::new(a.shards, a.key, a.out);
             o.steps = a.steps;
             o.learning_rate = a.lr;
+            o.soft.silhouette = a.silhouette.into();
             o.soft.sigma = a.sigma;
             o.soft.eps = a.eps;
             o.backend = a.backend;
             o.quiet = a.quiet;
             let s = crate::fit::fit(&o)?;
             println!(
-                "fit {}: {} steps, six-view IoU {:.3} -> {:.3}, loss {:.4}, {:.1} ms per step (median) -> {}",
+                "fit {}: {} steps, six-view IoU of the hard silhouettes {:.3} -> {:.3}, {:.1}% of the target's pixels, loss {:.4}, {:.1} ms per step (median) -> {}",
                 o.key,
                 s.steps,
                 s.first_iou,
                 s.final_iou,
+                100.0 * s.pixel_ratio,
                 s.final_loss,
                 s.median_step_ms,
                 o.out.display()

@@ -69,6 +69,15 @@ pub struct TrainConfig {
     pub steps: usize,
     #[serde(default = "d_lr")]
     pub learning_rate: f64,
+    /// How the learning rate moves over the run (`constant`: the paper's).
+    #[serde(default)]
+    pub lr_schedule: LrSchedule,
+    /// Steps of linear warm-up from 0 to `learning_rate` (cosine only).
+    #[serde(default)]
+    pub lr_warmup_steps: usize,
+    /// The cosine schedule ends at `learning_rate` times this.
+    #[serde(default = "d_lr_floor")]
+    pub lr_final_factor: f64,
     #[serde(default = "d_beta1")]
     pub adam_beta1: f32,
     #[serde(default = "d_beta2")]
@@ -92,6 +101,50 @@ pub struct TrainConfig {
     /// evenly spread in manifest order so that every run validates the same ones.
     #[serde(default)]
     pub val_max_samples: usize,
+}
+
+/// The learning-rate schedule of [`TrainConfig`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LrSchedule {
+    /// `learning_rate` at every step.
+    #[default]
+    Constant,
+    /// Linear warm-up over `lr_warmup_steps`, then a half cosine from
+    /// `learning_rate` down to `learning_rate * lr_final_factor` at the last
+    /// step (Loshchilov and Hutter 2017, without restarts).
+    Cosine,
+}
+
+impl TrainConfig {
+    /// The learning rate of step `step` (0-based) of a run of `total` steps.
+    pub fn lr_at(&self, step: usize, total: usize) -> f64 {
+        let lr = self.learning_rate;
+        match self.lr_schedule {
+            LrSchedule::Constant => lr,
+            LrSchedule::Cosine => {
+                if step < self.lr_warmup_steps {
+                    return lr * (step + 1) as f64 / self.lr_warmup_steps as f64;
+                }
+                let span = total.saturating_sub(self.lr_warmup_steps).max(1) as f64;
+                let t = ((step - self.lr_warmup_steps) as f64 / span).min(1.0);
+                let floor = lr * self.lr_final_factor;
+                floor + (lr - floor) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+            }
+        }
+    }
+
+    /// Checks the schedule's values.
+    pub fn validate_schedule(&self) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.lr_final_factor) {
+            return Err("train: lr_final_factor must be in [0, 1]".into());
+        }
+        Ok(())
+    }
+}
+
+fn d_lr_floor() -> f64 {
+    0.05
 }
 
 /// What to do with a sample that has no `sketch.png`.
@@ -206,6 +259,9 @@ impl Default for TrainConfig {
             epochs: d_epochs(),
             steps: 0,
             learning_rate: d_lr(),
+            lr_schedule: LrSchedule::Constant,
+            lr_warmup_steps: 0,
+            lr_final_factor: d_lr_floor(),
             adam_beta1: d_beta1(),
             adam_beta2: d_beta2(),
             adam_epsilon: d_eps(),
@@ -297,6 +353,7 @@ impl SrConfig {
         if !(t.learning_rate > 0.0 && t.learning_rate.is_finite()) {
             return Err("train: learning_rate must be positive".into());
         }
+        t.validate_schedule()?;
         let l = &self.loss;
         if [l.sketch_weight, l.silhouette_weight, l.perceptual_weight].iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
             return Err("loss: weights must be finite and non-negative".into());

@@ -3,7 +3,10 @@
 //! PyTorch3D's "fit a mesh via silhouette rendering" tutorial): Adam on the
 //! vertex offsets, the mean squared silhouette error plus a uniform
 //! Laplacian and an edge-length term. A check that the renderer's gradients
-//! move a mesh where the dataset's cameras say it is.
+//! move a mesh where the dataset's cameras say it is, and that it has the
+//! size they say: the IoU and the pixel count of `fit.csv` are those of the
+//! mesh's hard silhouettes (the z-buffer of the geometry), never of the
+//! differentiable image.
 
 use crate::backend::Backend;
 use crate::engine::{points, to_host};
@@ -16,13 +19,13 @@ use burn::tensor::{Device, Tensor, TensorData};
 use indicatif::{ProgressBar, ProgressStyle};
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::shard::{read_shard, DecodedSample};
+use rdsr_npr::measure::metrics::mask_iou;
 use rdsr_npr::render::soft::SoftConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// What `rdsr-train fit` does; the defaults reach a six-view IoU above 0.9
-/// on Princeton shapes in a few hundred steps.
+/// What `rdsr-train fit` does.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FitOptions {
     pub shards: PathBuf,
@@ -65,8 +68,11 @@ impl FitOptions {
 #[derive(Debug, Clone, Serialize)]
 pub struct FitSummary {
     pub steps: usize,
+    /// Six-view IoU of the hard silhouettes at the start and at the end.
     pub first_iou: f64,
     pub final_iou: f64,
+    /// Pixels of the fitted mesh's hard silhouettes over the target's, six views.
+    pub pixel_ratio: f64,
     pub final_loss: f64,
     /// Median wall time of a step (forward, backward and Adam), ms.
     pub median_step_ms: f64,
@@ -99,20 +105,14 @@ pub fn find_sample(shards: &Path, key: &str) -> Result<DecodedSample> {
     Ok(sample.decode(&path)?)
 }
 
-/// IoU of the hard silhouettes `pred >= 0.5` and `target > 0.5`, per view, averaged.
-pub fn six_view_iou(pred: &[f32], target: &[f32], views: usize) -> f64 {
+/// The mean IoU over `views` of hard silhouettes `pred` (the z-buffer's
+/// coverage) against the target's `> 0.5`, and the ratio of their pixel counts.
+pub fn six_view_iou(pred: &[bool], target: &[f32], views: usize) -> (f64, f64) {
     let n = pred.len() / views;
-    let mut sum = 0.0;
-    for k in 0..views {
-        let (mut inter, mut union) = (0usize, 0usize);
-        for i in k * n..(k + 1) * n {
-            let (a, b) = (pred[i] >= 0.5, target[i] > 0.5);
-            inter += (a && b) as usize;
-            union += (a || b) as usize;
-        }
-        sum += if union == 0 { 1.0 } else { inter as f64 / union as f64 };
-    }
-    sum / views as f64
+    let truth: Vec<bool> = target.iter().map(|&t| t > 0.5).collect();
+    let iou = (0..views).map(|k| mask_iou(&pred[k * n..(k + 1) * n], &truth[k * n..(k + 1) * n])).sum::<f64>();
+    let count = |m: &[bool]| m.iter().filter(|&&x| x).count() as f64;
+    (iou / views as f64, count(pred) / count(&truth).max(1.0))
 }
 
 /// Fits, writes `fit.obj`, `fit.csv` and `fit.png` into `o.out`.
@@ -135,12 +135,14 @@ pub fn fit(o: &FitOptions) -> Result<FitSummary> {
 
     let bar = if o.quiet { ProgressBar::hidden() } else { ProgressBar::new(o.steps as u64) };
     bar.set_style(ProgressStyle::with_template("fit {bar:30} {pos}/{len} {msg}").unwrap());
-    let mut rows: Vec<(usize, f64, f64)> = Vec::new();
+    let mut rows: Vec<(usize, f64, f64, f64)> = Vec::new();
     let mut times = Vec::new();
+    let mut last_hard = vec![false; 6 * w * h];
     let mut last_sil = vec![0f32; 6 * w * h];
     for step in 0..=o.steps {
         let t0 = Instant::now();
         let verts = base.clone() + model.delta.val();
+        let verts_now = verts.clone();
         let sil = renderer.silhouettes(verts.clone())?;
         let sil_loss = (sil.clone() - target.clone()).powi_scalar(2).mean();
         let lap = topo.laplacian(verts.clone());
@@ -151,9 +153,10 @@ pub fn fit(o: &FitOptions) -> Result<FitSummary> {
         if !value.is_finite() {
             bail!("the loss is {value} at step {step} (lower the learning rate?)");
         }
-        last_sil = to_host(sil)?;
-        let iou = six_view_iou(&last_sil, &target_host, 6);
-        rows.push((step, value, iou));
+        last_sil = to_host(sil.clone())?;
+        last_hard = renderer.hard_silhouettes(&to_host(verts_now)?, 1)?;
+        let (iou, ratio) = six_view_iou(&last_hard, &target_host, 6);
+        rows.push((step, value, iou, ratio));
         if step == o.steps {
             break;
         }
@@ -165,13 +168,14 @@ pub fn fit(o: &FitOptions) -> Result<FitSummary> {
     }
     bar.finish_and_clear();
     let verts = to_host(base + model.delta.val())?;
-    write_outputs(o, &template, &verts, &rows, &target_host, &last_sil, (w, h))?;
+    write_outputs(o, &template, &verts, &rows, &target_host, (&last_sil, &last_hard), (w, h))?;
     times.sort_by(f64::total_cmp);
     let (first, last) = (rows[0], rows[rows.len() - 1]);
     Ok(FitSummary {
         steps: o.steps,
         first_iou: first.2,
         final_iou: last.2,
+        pixel_ratio: last.3,
         final_loss: last.1,
         median_step_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
     })
@@ -181,9 +185,9 @@ fn write_outputs(
     o: &FitOptions,
     template: &Template,
     verts: &[f32],
-    rows: &[(usize, f64, f64)],
+    rows: &[(usize, f64, f64, f64)],
     target: &[f32],
-    fitted: &[f32],
+    (fitted, hard): (&[f32], &[bool]),
     (w, h): (usize, usize),
 ) -> Result<()> {
     use rdsr_formats::atomic::write_atomic;
@@ -192,13 +196,13 @@ fn write_outputs(
     rdsr_formats::obj::write_obj(&mesh, &mut obj)?;
     let path = o.out.join("fit.obj");
     write_atomic(&path, &obj).with_context(|| format!("{}: cannot write", path.display()))?;
-    let mut csv = String::from("step,loss,iou\n");
-    for (s, l, i) in rows {
-        csv.push_str(&format!("{s},{l:.6},{i:.5}\n"));
+    let mut csv = String::from("step,loss,iou,pixel_ratio\n");
+    for (s, l, i, r) in rows {
+        csv.push_str(&format!("{s},{l:.6},{i:.5},{r:.5}\n"));
     }
     let path = o.out.join("fit.csv");
     write_atomic(&path, csv.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))?;
-    let png = crate::plot::fit_sheet(&o.key, target, fitted, (w, h), rows);
+    let png = crate::plot::fit_sheet(&o.key, target, fitted, hard, (w, h), rows);
     let path = o.out.join("fit.png");
     write_atomic(&path, &png).with_context(|| format!("{}: cannot write", path.display()))?;
     Ok(())

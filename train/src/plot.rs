@@ -169,15 +169,19 @@ pub fn fit_sheet(
     key: &str,
     target: &[f32],
     fitted: &[f32],
+    hard: &[bool],
     (w, h): (usize, usize),
-    rows: &[(usize, f64, f64)],
+    rows: &[(usize, f64, f64, f64)],
 ) -> Vec<u8> {
     let label = 14;
     let sheet_w = (6 * w).max(W);
     let sheet_h = 3 * (label + h) + H;
     let mut rgb = vec![255u8; 3 * sheet_w * sheet_h];
-    let names =
-        ["targets (shard sil0..5)", "fitted soft silhouettes", "hard: green both / red fit only / blue target only"];
+    let names = [
+        "targets (shard sil0..5)",
+        "fitted as rendered for the loss",
+        "hard: green both / red fit only / blue target only",
+    ];
     for (r, name) in names.iter().enumerate() {
         let y0 = r * (label + h);
         draw_text(&mut rgb, sheet_w, 4, y0 + 3, name, AXIS, 1, sheet_w - 4);
@@ -185,11 +189,11 @@ pub fn fit_sheet(
             for y in 0..h {
                 for x in 0..w {
                     let i = k * w * h + y * w + x;
-                    let (t, f) = (target[i], fitted[i]);
+                    let (t, f, fh) = (target[i], fitted[i], hard[i]);
                     let c = match r {
                         0 => [(t * 255.0) as u8; 3],
                         1 => [(f.clamp(0.0, 1.0) * 255.0) as u8; 3],
-                        _ => match (f >= 0.5, t > 0.5) {
+                        _ => match (fh, t > 0.5) {
                             (true, true) => [40, 170, 60],
                             (true, false) => [220, 40, 30],
                             (false, true) => [40, 80, 220],
@@ -202,10 +206,12 @@ pub fn fit_sheet(
             }
         }
     }
-    let steps: Vec<(f64, f64)> = rows.iter().map(|&(s, l, _)| (s.max(1) as f64, l)).collect();
+    let steps: Vec<(f64, f64)> = rows.iter().map(|&(s, l, _, _)| (s.max(1) as f64, l)).collect();
     let last = rows.last().map(|r| r.2).unwrap_or(0.0);
-    let title =
-        format!("fit {key}: loss per step. six-view IoU {:.3} to {last:.3}", rows.first().map(|r| r.2).unwrap_or(0.0));
+    let title = format!(
+        "fit {key}: loss per step. hard six-view IoU {:.3} to {last:.3}",
+        rows.first().map(|r| r.2).unwrap_or(0.0)
+    );
     let (plot, pw, ph) = loss_plot(&title, &steps, &[], &[]);
     let y0 = 3 * (label + h);
     for y in 0..ph as usize {

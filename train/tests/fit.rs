@@ -1,6 +1,8 @@
-//! `rdsr-train fit`: the template icosphere fitted through the soft renderer
-//! to the six silhouettes of a real shard sample reaches a six-view IoU of
-//! at least 0.90: the Princeton four-legged animal of `../shared` when it is
+//! `rdsr-train fit`: the template icosphere fitted through the
+//! differentiable renderer to the six silhouettes of a real shard sample
+//! reaches a six-view IoU of the hard silhouettes (the z-buffer of the
+//! written mesh) of at least 0.90 with its pixel count within 3% of the
+//! target's: the Princeton four-legged animal of `../shared` when it is
 //! there, else the example data's horse. Writes fit.obj, fit.csv, fit.png.
 
 use rdsr_train::fit::{fit, FitOptions};
@@ -46,13 +48,18 @@ fn fit_reaches_the_six_view_silhouettes_of_a_real_sample() {
     o.quiet = true;
     let s = fit(&o).unwrap();
     println!(
-        "fit {key}: IoU {:.3} -> {:.3} in {} steps, {:.1} ms per step",
-        s.first_iou, s.final_iou, s.steps, s.median_step_ms
+        "fit {key}: hard IoU {:.3} -> {:.3} in {} steps, {:.1}% of the target's pixels, {:.1} ms per step",
+        s.first_iou,
+        s.final_iou,
+        s.steps,
+        100.0 * s.pixel_ratio,
+        s.median_step_ms
     );
     assert!(s.first_iou < 0.8, "the sphere alone should not fit ({:.3})", s.first_iou);
     assert!(s.final_iou >= 0.90, "six-view IoU {:.3}", s.final_iou);
+    assert!((s.pixel_ratio - 1.0).abs() <= 0.03, "the fit has {:.1}% of the target's pixels", 100.0 * s.pixel_ratio);
     let csv = std::fs::read_to_string(run.join("fit.csv")).unwrap();
-    assert!(csv.starts_with("step,loss,iou\n"));
+    assert!(csv.starts_with("step,loss,iou,pixel_ratio\n"));
     assert_eq!(csv.lines().count(), 1 + 201);
     let obj = rdsr_formats::io::read_mesh(&run.join("fit.obj")).unwrap();
     assert_eq!((obj.positions.len(), obj.faces.len()), (2562, 5120));

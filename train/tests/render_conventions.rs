@@ -80,7 +80,8 @@ fn psb_sample_renders_match_the_dataset() {
     let shards = render_collection(&col, out);
     assert_eq!(shards.len(), 19);
     let device = Device::flex();
-    let cfg = SoftConfig { sigma: 1e-9, eps: 1e-4, ..SoftConfig::default() };
+    // SoftRas' union at sigma -> 0 thresholded at 0.5 is the hard coverage of the pixel centres.
+    let cfg = SoftConfig::soft_union(1e-9, 1e-4);
     let mut worst = Worst { sil_iou: 1.0, ..Default::default() };
     let mut normal_means = Vec::new();
     for shard in &shards {
@@ -112,8 +113,27 @@ fn psb_sample_renders_match_the_dataset() {
             let verts = Tensor::<3>::from_data(TensorData::new(flat, [1, nv, 3]), &device);
             let r = Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], cfg, &device).unwrap();
             let sil: Vec<f32> = r.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+            // The antialiased outline (the training default) is that coverage wherever a pixel's
+            // four neighbours agree with it.
+            let ra = Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], SoftConfig::default(), &device).unwrap();
+            let aa: Vec<f32> = ra.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
             for k in 0..6 {
                 let ours: Vec<bool> = sil[k * w * h..(k + 1) * w * h].iter().map(|&v| v >= 0.5).collect();
+                for y in 1..h - 1 {
+                    for x in 1..w - 1 {
+                        let c = ours[y * w + x];
+                        let flat =
+                            [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)].iter().all(|&(i, j)| ours[j * w + i] == c);
+                        if flat {
+                            assert_eq!(
+                                aa[k * w * h + y * w + x],
+                                c as u8 as f32,
+                                "{} sil{k} antialiased at ({x}, {y})",
+                                d.key
+                            );
+                        }
+                    }
+                }
                 let theirs: Vec<bool> = d.silhouettes[k].iter().map(|&v| v > 127).collect();
                 let i = mask_iou(&ours, &theirs);
                 let off = off_boundary(&ours, &theirs, w, h);

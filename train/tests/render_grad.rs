@@ -108,22 +108,23 @@ fn host_ops_chain_exactly() {
     let v: Vec<f32> = v64.iter().map(|&x| x as f32).collect();
     let cams = six_cameras(3.0, 50.0, 32, 32);
     let device = Device::flex().autodiff();
-    let cfg = SoftConfig { sigma: 3e-3, ..SoftConfig::default() };
-    let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], cfg, &device).unwrap();
-    let verts = Tensor::<3>::from_data(TensorData::new(v.clone(), [2, nv, 3]), &device).require_grad();
-
-    // Silhouettes: the op's gradient is soft::backward of the upstream weights.
-    let sil = r.silhouettes(verts.clone()).unwrap();
-    let g: Vec<f32> = (0..2 * 6 * 32 * 32).map(|i| ((i * 31) % 17) as f32 / 8.0 - 1.0).collect();
-    let wt = Tensor::<4>::from_data(TensorData::new(g.clone(), [2, 6, 32, 32]), &device);
-    let grads = (sil * wt).sum().backward();
-    let got: Vec<f32> = verts.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
-    let soft_cams: Vec<SoftCamera> = cams.iter().map(SoftCamera::from_camera).collect();
-    let state = soft::forward(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &soft_cams, &cfg).unwrap();
-    let want = soft::backward(&state, &soft_cams, &cfg, &g).unwrap();
-    let scale = want.iter().fold(0f32, |m, x| m.max(x.abs()));
-    let err = got.iter().zip(&want).fold(0f32, |m, (a, b)| m.max((a - b).abs())) / scale;
-    assert!(scale > 0.0 && err < 1e-5, "silhouette op gradient differs by {err:.2e}");
+    // Silhouettes, both formulations: the op's gradient is soft::backward of the upstream weights.
+    for cfg in [SoftConfig::soft_union(3e-3, 1e-4), SoftConfig::default()] {
+        let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], cfg, &device).unwrap();
+        let verts = Tensor::<3>::from_data(TensorData::new(v.clone(), [2, nv, 3]), &device).require_grad();
+        let sil = r.silhouettes(verts.clone()).unwrap();
+        let g: Vec<f32> = (0..2 * 6 * 32 * 32).map(|i| ((i * 31) % 17) as f32 / 8.0 - 1.0).collect();
+        let wt = Tensor::<4>::from_data(TensorData::new(g.clone(), [2, 6, 32, 32]), &device);
+        let grads = (sil * wt).sum().backward();
+        let got: Vec<f32> = verts.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
+        let soft_cams: Vec<SoftCamera> = cams.iter().map(SoftCamera::from_camera).collect();
+        let state = soft::forward(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &soft_cams, &cfg).unwrap();
+        let want = soft::backward(&state, &soft_cams, &cfg, &g).unwrap();
+        let scale = want.iter().fold(0f32, |m, x| m.max(x.abs()));
+        let err = got.iter().zip(&want).fold(0f32, |m, (a, b)| m.max((a - b).abs())) / scale;
+        assert!(scale > 0.0 && err < 1e-5, "silhouette op gradient differs by {err:.2e} ({:?})", cfg.silhouette);
+    }
+    let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], SoftConfig::default(), &device).unwrap();
 
     // Front: autodiff of the whole render = direct part + bary_backward of the barycentric part.
     let verts = Tensor::<3>::from_data(TensorData::new(v.clone(), [2, nv, 3]), &device).require_grad();

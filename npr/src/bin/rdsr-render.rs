@@ -4,7 +4,7 @@
 
 use clap::{Parser, Subcommand};
 use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
-use rdsr_npr::render::soft::SoftConfig;
+use rdsr_npr::render::soft::{Silhouette, SoftConfig};
 use rdsr_npr::render::soft_workload::{bench, case, Workload};
 use rdsr_npr::stage::render::{render_object, shard_path};
 use rdsr_prep::config::PrepConfig;
@@ -79,6 +79,9 @@ struct WorkloadArgs {
     /// Support cut: faces count where D >= eps.
     #[arg(long, default_value_t = 1e-4)]
     eps: f64,
+    /// The antialiased hard outline instead of SoftRas' soft union (sigma and eps unused).
+    #[arg(long)]
+    antialias: bool,
 }
 
 impl WorkloadArgs {
@@ -86,7 +89,8 @@ impl WorkloadArgs {
         if self.batch == 0 || !(1..=6).contains(&self.views) || self.subdiv > 7 || !(1..=4096).contains(&self.res) {
             anyhow::bail!("need batch >= 1, views 1..6, subdiv <= 7, res 1..4096");
         }
-        let cfg = SoftConfig { sigma: self.sigma, eps: self.eps, ..SoftConfig::default() };
+        let silhouette = if self.antialias { Silhouette::Antialias } else { Silhouette::SoftUnion };
+        let cfg = SoftConfig { sigma: self.sigma, eps: self.eps, silhouette, ..SoftConfig::default() };
         Ok((Workload::new(self.batch, self.views, self.subdiv, self.res, self.seed), cfg))
     }
 }

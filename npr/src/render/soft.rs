@@ -34,11 +34,36 @@ pub struct SoftConfig {
     pub near: f64,
     /// Edge of the screen tiles of the binning pass, in pixels.
     pub tile: usize,
+    /// How the faces make one silhouette (see [`Silhouette`]).
+    pub silhouette: Silhouette,
+}
+
+/// How the faces of a mesh make its silhouette.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Silhouette {
+    /// The hard coverage of the pixel centres with analytic edge
+    /// antialiasing ([`super::antialias`], Laine et al. 2020): unbiased in
+    /// size, gradients at the outline only; `sigma` and `eps` are unused.
+    #[default]
+    Antialias,
+    /// SoftRas' probabilistic union `1 - prod_j (1 - D_ij)`: gradients
+    /// within the blur's support, but with many small faces (or the front
+    /// and back of a closed mesh) the union passes 0.5 outside the outline,
+    /// so a fit to it comes out too small.
+    SoftUnion,
 }
 
 impl Default for SoftConfig {
     fn default() -> Self {
-        Self { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16 }
+        Self { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16, silhouette: Silhouette::default() }
+    }
+}
+
+impl SoftConfig {
+    /// SoftRas' union at this sharpness (the formulation of the paper).
+    pub fn soft_union(sigma: f64, eps: f64) -> Self {
+        Self { sigma, eps, silhouette: Silhouette::SoftUnion, ..Self::default() }
     }
 }
 
@@ -118,7 +143,7 @@ pub enum SoftError {
     Cameras,
     #[error("camera {0} has a non-finite or zero value")]
     BadCamera(usize),
-    #[error("bad soft renderer settings {0:?}: need sigma > 0, 0 < eps < 0.5, near > 0, tile > 0")]
+    #[error("bad silhouette renderer settings {0:?}: need sigma > 0, 0 < eps < 0.5, near > 0, tile > 0")]
     Config(SoftConfig),
     #[error("upstream gradient has {got} values, expected {expected}")]
     GradShape { got: usize, expected: usize },
@@ -176,7 +201,7 @@ impl Skipped {
 
 /// Where a vertex of a clipped face polygon comes from.
 #[derive(Debug, Clone, Copy)]
-enum Source<T> {
+pub(super) enum Source<T> {
     Vertex(u32),
     /// `c = c_a + t (c_b - c_a)`, on the near plane.
     Clip {
@@ -191,12 +216,12 @@ enum Source<T> {
 /// outside) for the inside test and the inside distance, and the pixel box
 /// its support reaches.
 #[derive(Debug, Clone, Copy)]
-struct Poly<T> {
-    n: usize,
-    pts: [[T; 2]; 4],
+pub(super) struct Poly<T> {
+    pub(super) n: usize,
+    pub(super) pts: [[T; 2]; 4],
     src: [Source<T>; 4],
     /// Per edge k (corner k to corner k + 1): outward unit normal and offset.
-    line: [[T; 3]; 4],
+    pub(super) line: [[T; 3]; 4],
     /// Per edge: its direction and 1 / its squared length.
     edge: [[T; 3]; 4],
     /// Inclusive pixel box (x0, x1, y0, y1), clipped to the image.
@@ -227,13 +252,25 @@ impl<T: Float> Poly<T> {
 }
 
 /// One image (mesh b, camera k) after the binning pass.
-struct Image<T> {
+pub(super) struct Image<T> {
     cam_verts: Vec<[T; 3]>,
-    polys: Vec<Poly<T>>,
+    pub(super) polys: Vec<Poly<T>>,
     /// CSR: the polygons of tile `t` are `entries[start[t]..start[t + 1]]`, in face order.
     start: Vec<usize>,
     entries: Vec<u32>,
     skipped: Skipped,
+}
+
+impl<T> Image<T> {
+    /// The polygons binned to tile `tile`, in face order.
+    pub(super) fn tile_entries(&self, tile: usize) -> &[u32] {
+        &self.entries[self.start[tile]..self.start[tile + 1]]
+    }
+
+    /// The pixel range of polygon `p` inside tile `tile` (inclusive, may be empty).
+    pub(super) fn range_in_tile(&self, p: &Poly<T>, tile: usize, tx: usize, t: usize) -> (usize, usize, usize, usize) {
+        tile_range(p, tile, tx, t)
+    }
 }
 
 /// A [`SoftCamera`] in the working precision, shared by both kernels.
@@ -288,12 +325,15 @@ pub struct SoftState<T> {
     pub height: usize,
     /// `[batch, views, height, width]`.
     pub silhouettes: Vec<T>,
-    /// `P = prod_j (1 - D_ij)` per pixel (kept: `1 - S` loses digits where S is near 1).
+    /// `P = prod_j (1 - D_ij)` per pixel (kept: `1 - S` loses digits where S is near 1);
+    /// empty for [`Silhouette::Antialias`].
     transmission: Vec<T>,
     pub skipped: Skipped,
-    /// Pixel-face pairs inside the support (the work done).
+    /// Pixel-face pairs inside the support, or outline crossings antialiased (the work done).
     pub pairs: usize,
     images: Vec<Image<T>>,
+    /// Per image, the antialiased outline crossings (empty for the union).
+    crossings: Vec<Vec<super::antialias::Crossing<T>>>,
     vertices_per_mesh: usize,
 }
 
@@ -397,17 +437,18 @@ fn project<T: Float>(p: [T; 3], cam: &Cam<T>) -> [T; 2] {
     [cam.cx + cam.fx * p[0] / w, cam.cy - cam.fy * p[1] / w]
 }
 
-/// Clips each face to the near plane, projects and bins it (the coarse pass).
+/// Clips each face to the near plane, projects and bins it (the coarse pass):
+/// a polygon goes to every tile within `radius` pixels of it.
 fn prepare<T: Float>(
     cam_verts: Vec<[T; 3]>,
     faces: &[[u32; 3]],
     cam: &Cam<T>,
     cfg: &SoftConfig,
-    w: usize,
-    h: usize,
+    (w, h): (usize, usize),
+    radius: f64,
 ) -> Image<T> {
     let near: T = c(cfg.near);
-    let radius: T = c(cfg.support_px(w.min(h)));
+    let radius: T = c(radius);
     let mut skipped = Skipped::default();
     let mut polys = Vec::with_capacity(faces.len());
     for face in faces {
@@ -513,7 +554,7 @@ fn tile_range<T>(p: &Poly<T>, tile: usize, tx: usize, t: usize) -> (usize, usize
     (x0, x1, y0, y1)
 }
 
-fn cams<T: Float>(cameras: &[SoftCamera]) -> Result<(Vec<Cam<T>>, usize, usize), SoftError> {
+pub(super) fn cams<T: Float>(cameras: &[SoftCamera]) -> Result<(Vec<Cam<T>>, usize, usize), SoftError> {
     let first = cameras.first().ok_or(SoftError::Cameras)?;
     let (w, h) = (first.width, first.height);
     if w == 0 || h == 0 || cameras.iter().any(|k| k.width != w || k.height != h) {
@@ -763,14 +804,42 @@ pub fn forward<T: Real>(
     let nv = mesh.checked_vertex_count()?;
     let (cams, w, h) = cams::<T>(cameras)?;
     let nk = cams.len();
+    // The antialiased outline needs every polygon within a pixel of a pixel pair.
+    let radius = match cfg.silhouette {
+        Silhouette::SoftUnion => cfg.support_px(w.min(h)),
+        Silhouette::Antialias => 1.0,
+    };
     let images: Vec<Image<T>> = (0..mesh.batch * nk)
         .into_par_iter()
         .map(|m| {
             let (b, k) = (m / nk, m % nk);
             let verts = &mesh.vertices[b * nv * 3..(b + 1) * nv * 3];
-            prepare(cams[k].to_camera(verts), mesh.faces, &cams[k], cfg, w, h)
+            prepare(cams[k].to_camera(verts), mesh.faces, &cams[k], cfg, (w, h), radius)
         })
         .collect();
+    let mut skipped = Skipped::default();
+    for img in &images {
+        skipped.add(&img.skipped);
+    }
+    if cfg.silhouette == Silhouette::Antialias {
+        let per_image: Vec<(Vec<T>, Vec<super::antialias::Crossing<T>>)> =
+            images.par_iter().map(|img| super::antialias::image(img, (w, h), cfg.tile)).collect();
+        let pairs = per_image.iter().map(|(_, x)| x.len()).sum();
+        let (silhouettes, crossings) = per_image.into_iter().unzip::<_, _, Vec<_>, Vec<_>>();
+        return Ok(SoftState {
+            batch: mesh.batch,
+            views: nk,
+            width: w,
+            height: h,
+            silhouettes: silhouettes.concat(),
+            transmission: Vec::new(),
+            skipped,
+            pairs,
+            images,
+            crossings,
+            vertices_per_mesh: nv,
+        });
+    }
     let t = cfg.tile;
     let (tx, ty) = (w.div_ceil(t), h.div_ceil(t));
     let cut: T = -c::<T>(cfg.cut());
@@ -793,10 +862,6 @@ pub fn forward<T: Real>(
         }
     }
     let silhouettes = transmission.iter().map(|&p| T::one() - p).collect();
-    let mut skipped = Skipped::default();
-    for img in &images {
-        skipped.add(&img.skipped);
-    }
     Ok(SoftState {
         batch: mesh.batch,
         views: nk,
@@ -807,6 +872,7 @@ pub fn forward<T: Real>(
         skipped,
         pairs,
         images,
+        crossings: Vec::new(),
         vertices_per_mesh: nv,
     })
 }
@@ -824,6 +890,24 @@ pub fn backward<T: Real>(
         return Err(SoftError::GradShape { got: grad_out.len(), expected: state.silhouettes.len() });
     }
     let (cams, _, _) = cams::<T>(cameras)?;
+    let near: T = c(cfg.near);
+    if cfg.silhouette == Silhouette::Antialias {
+        let per_image: Vec<Vec<T>> = (0..state.images.len())
+            .into_par_iter()
+            .map(|m| {
+                let img = &state.images[m];
+                let at = m * w * h;
+                let gpoly = super::antialias::corner_gradients(
+                    img,
+                    &state.crossings[m],
+                    &state.silhouettes[at..at + w * h],
+                    &grad_out[at..at + w * h],
+                );
+                chain_to_mesh(img, &gpoly, &cams[m % nk], near, nv)
+            })
+            .collect();
+        return Ok(sum_per_mesh(&per_image, state.batch, nk, nv));
+    }
     let t = cfg.tile;
     let (tx, ty) = (w.div_ceil(t), h.div_ceil(t));
     let cut: T = -c::<T>(cfg.cut());
@@ -857,57 +941,66 @@ pub fn backward<T: Real>(
                     }
                 }
             }
-            let mut gcam = vec![[T::zero(); 3]; nv];
-            let near: T = c(cfg.near);
-            for (poly, g) in img.polys.iter().zip(&gpoly) {
-                for k in 0..poly.n {
-                    let [gu, gv] = g[k];
-                    if gu == T::zero() && gv == T::zero() {
-                        continue;
-                    }
-                    let p = match poly.src[k] {
-                        Source::Vertex(i) => img.cam_verts[i as usize],
-                        Source::Clip { a, b, t } => {
-                            let (ca, cb) = (img.cam_verts[a as usize], img.cam_verts[b as usize]);
-                            [0, 1, 2].map(|d| ca[d] + t * (cb[d] - ca[d]))
-                        }
-                    };
-                    let inv = T::one() / (-p[2]);
-                    let gp =
-                        [gu * cam.fx * inv, -gv * cam.fy * inv, (gu * cam.fx * p[0] - gv * cam.fy * p[1]) * inv * inv];
-                    match poly.src[k] {
-                        Source::Vertex(i) => {
-                            for d in 0..3 {
-                                gcam[i as usize][d] = gcam[i as usize][d] + gp[d];
-                            }
-                        }
-                        Source::Clip { a, b, t } => {
-                            // c = c_a + t (c_b - c_a), t = (w_a - near) / (w_a - w_b), w = -c_z.
-                            let (ca, cb) = (img.cam_verts[a as usize], img.cam_verts[b as usize]);
-                            let (wa, wb) = (-ca[2], -cb[2]);
-                            let dot = (0..3).fold(T::zero(), |s, d| s + gp[d] * (cb[d] - ca[d]));
-                            let den = (wa - wb) * (wa - wb);
-                            let dt_dwa = (near - wb) / den;
-                            let dt_dwb = (wa - near) / den;
-                            for d in 0..3 {
-                                gcam[a as usize][d] = gcam[a as usize][d] + (T::one() - t) * gp[d];
-                                gcam[b as usize][d] = gcam[b as usize][d] + t * gp[d];
-                            }
-                            gcam[a as usize][2] = gcam[a as usize][2] - dot * dt_dwa;
-                            gcam[b as usize][2] = gcam[b as usize][2] - dot * dt_dwb;
-                        }
-                    }
-                }
-            }
-            cam.to_mesh(&gcam)
+            chain_to_mesh(img, &gpoly, cam, c(cfg.near), nv)
         })
         .collect();
-    let mut grad = vec![T::zero(); state.batch * nv * 3];
+    Ok(sum_per_mesh(&per_image, state.batch, nk, nv))
+}
+
+/// The per-image mesh-frame gradients summed per mesh, in image order.
+fn sum_per_mesh<T: Float>(per_image: &[Vec<T>], batch: usize, nk: usize, nv: usize) -> Vec<T> {
+    let mut grad = vec![T::zero(); batch * nv * 3];
     for (m, g) in per_image.iter().enumerate() {
         let b = m / nk;
         for (o, &v) in grad[b * nv * 3..(b + 1) * nv * 3].iter_mut().zip(g) {
             *o = *o + v;
         }
     }
-    Ok(grad)
+    grad
+}
+
+/// Screen-space gradients of every polygon's corners (`gpoly`, pixels) back
+/// through the projection and the near-plane clipping to the mesh frame.
+fn chain_to_mesh<T: Float>(img: &Image<T>, gpoly: &[[[T; 2]; 4]], cam: &Cam<T>, near: T, nv: usize) -> Vec<T> {
+    let mut gcam = vec![[T::zero(); 3]; nv];
+    for (poly, g) in img.polys.iter().zip(gpoly) {
+        for k in 0..poly.n {
+            let [gu, gv] = g[k];
+            if gu == T::zero() && gv == T::zero() {
+                continue;
+            }
+            let p = match poly.src[k] {
+                Source::Vertex(i) => img.cam_verts[i as usize],
+                Source::Clip { a, b, t } => {
+                    let (ca, cb) = (img.cam_verts[a as usize], img.cam_verts[b as usize]);
+                    [0, 1, 2].map(|d| ca[d] + t * (cb[d] - ca[d]))
+                }
+            };
+            let inv = T::one() / (-p[2]);
+            let gp = [gu * cam.fx * inv, -gv * cam.fy * inv, (gu * cam.fx * p[0] - gv * cam.fy * p[1]) * inv * inv];
+            match poly.src[k] {
+                Source::Vertex(i) => {
+                    for d in 0..3 {
+                        gcam[i as usize][d] = gcam[i as usize][d] + gp[d];
+                    }
+                }
+                Source::Clip { a, b, t } => {
+                    // c = c_a + t (c_b - c_a), t = (w_a - near) / (w_a - w_b), w = -c_z.
+                    let (ca, cb) = (img.cam_verts[a as usize], img.cam_verts[b as usize]);
+                    let (wa, wb) = (-ca[2], -cb[2]);
+                    let dot = (0..3).fold(T::zero(), |s, d| s + gp[d] * (cb[d] - ca[d]));
+                    let den = (wa - wb) * (wa - wb);
+                    let dt_dwa = (near - wb) / den;
+                    let dt_dwb = (wa - near) / den;
+                    for d in 0..3 {
+                        gcam[a as usize][d] = gcam[a as usize][d] + (T::one() - t) * gp[d];
+                        gcam[b as usize][d] = gcam[b as usize][d] + t * gp[d];
+                    }
+                    gcam[a as usize][2] = gcam[a as usize][2] - dot * dt_dwa;
+                    gcam[b as usize][2] = gcam[b as usize][2] - dot * dt_dwb;
+                }
+            }
+        }
+    }
+    cam.to_mesh(&gcam)
 }

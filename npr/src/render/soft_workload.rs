@@ -143,7 +143,7 @@ pub fn case(w: &Workload, cfg: &SoftConfig, seed: u64, outputs: bool) -> serde_j
         })
         .collect();
     let mut out = serde_json::json!({
-        "sigma": cfg.sigma, "eps": cfg.eps, "near": cfg.near,
+        "sigma": cfg.sigma, "eps": cfg.eps, "near": cfg.near, "silhouette": cfg.silhouette,
         "faces": w.faces, "vertices": nest(&w.vertices), "cameras": cameras,
     });
     if outputs {

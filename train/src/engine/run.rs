@@ -299,7 +299,7 @@ pub fn train<T: Task>(mut task: T, o: &RunOptions) -> Result<RunSummary> {
                 bail!("the loss is {loss} at step {} (lower train.learning_rate?)", state.step + 1);
             }
             let grads = GradientsParams::from_grads(total.backward(), &model);
-            model = optim.step(tc.learning_rate, model, grads);
+            model = optim.step(tc.lr_at(state.step, total_steps), model, grads);
             state.step += 1;
             state.next_seq = hb.last_seq + 1;
             state.sums.add(&terms, hb.len());

@@ -100,6 +100,21 @@ impl VertexAlign {
     /// The features `[B, C, h, w]` under each point, then its xyz: `[B, V, C + 3]`
     /// (Pixel2Mesh's perceptual feature pooling).
     pub fn pool(&self, features: Tensor<4>) -> Tensor<3> {
+        self.pool_all(vec![features])
+    }
+
+    /// The features of every map (each `[B, C_i, h_i, w_i]`, any resolution)
+    /// under each point, side by side, then its xyz: `[B, V, sum C_i + 3]`.
+    pub fn pool_all(&self, maps: Vec<Tensor<4>>) -> Tensor<3> {
+        let b = maps[0].dims()[0];
+        let v = self.pixels.len();
+        let mut parts: Vec<Tensor<3>> = maps.into_iter().map(|m| self.sample(m)).collect();
+        parts.push(self.xyz.clone().expand([b, v, 3]));
+        Tensor::cat(parts, 2)
+    }
+
+    /// The features `[B, C, h, w]` under each point: `[B, V, C]`.
+    fn sample(&self, features: Tensor<4>) -> Tensor<3> {
         let [b, c, fh, fw] = features.dims();
         let device = features.device();
         let v = self.pixels.len();
@@ -134,8 +149,7 @@ impl VertexAlign {
                 None => g,
             });
         }
-        let f = sum.expect("four taps");
-        Tensor::cat(vec![f, self.xyz.clone().expand([b, v, 3])], 2)
+        sum.expect("four taps")
     }
 }
 

@@ -96,6 +96,11 @@ impl ResNetConfig {
         self.layer_width(3) * EXPANSION
     }
 
+    /// Channels of the four stages together (`width * 15 * 4`, 3840 at paper size).
+    pub fn all_stage_channels(&self) -> usize {
+        (0..4).map(|k| self.layer_width(k) * EXPANSION).sum()
+    }
+
     /// Output stride: 32 with the stem's down-sampling, 8 without.
     pub fn stride(&self) -> usize {
         if self.stem_downsample {
@@ -293,16 +298,25 @@ impl ResNet {
     /// `[B, in_channels, H, W]` -> `[B, out_channels, H / stride, W / stride]`
     /// (PyTorch's floor rounding for sizes that do not divide).
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let [.., last] = self.forward_stages(x);
+        last
+    }
+
+    /// The output of each of the four stages (`layer1` .. `layer4`), finest
+    /// first: what multi-scale vertex alignment pools (Pixel2Mesh, Mesh R-CNN).
+    pub fn forward_stages(&self, x: Tensor<4>) -> [Tensor<4>; 4] {
         let mut x = relu(self.bn1.forward(self.conv1.forward(x)));
         if self.stem_downsample {
             x = max_pool2d(x, MaxPoolOptions::new([3, 3]).with_stride([2, 2]).with_padding([1, 1]));
         }
+        let mut out = Vec::with_capacity(4);
         for layer in self.layers() {
             for block in layer {
                 x = block.forward(x);
             }
+            out.push(x.clone());
         }
-        x
+        out.try_into().unwrap_or_else(|_| unreachable!("four stages"))
     }
 
     /// The network of the config, with the weights of `cfg.weights` when it

@@ -35,6 +35,11 @@ pub struct SdNetConfig {
     /// The tanh offsets are multiplied by this (frame units).
     #[serde(default = "d_scale")]
     pub offset_scale: f64,
+    /// Pool the features of all four ResNet stages under each vertex
+    /// (Pixel2Mesh, Mesh R-CNN), not only the last map (the paper's choice,
+    /// `false`): at 32x32 the last map is 4x4, a few pixels per leg.
+    #[serde(default)]
+    pub multi_scale: bool,
 }
 
 fn d_width() -> usize {
@@ -49,7 +54,13 @@ fn d_scale() -> f64 {
 
 impl SdNetConfig {
     pub fn paper() -> Self {
-        Self { resnet: ResNetConfig::paper(), graph_width: 2048, graph_layers: 3, offset_scale: 1.0 }
+        Self {
+            resnet: ResNetConfig::paper(),
+            graph_width: 2048,
+            graph_layers: 3,
+            offset_scale: 1.0,
+            multi_scale: false,
+        }
     }
 
     pub fn validate(&self) -> Result<(), String> {
@@ -74,6 +85,7 @@ pub struct SdNet {
     pub graph: Vec<GraphConv>,
     pub head: Linear,
     offset_scale: f64,
+    multi_scale: bool,
 }
 
 impl SdNet {
@@ -84,7 +96,8 @@ impl SdNet {
 
     /// A network around a given (e.g. pretrained) trunk.
     pub fn with_trunk(cfg: &SdNetConfig, trunk: ResNet, device: &Device) -> Self {
-        let mut cin = cfg.resnet.out_channels() + 3;
+        let pooled = if cfg.multi_scale { cfg.resnet.all_stage_channels() } else { cfg.resnet.out_channels() };
+        let mut cin = pooled + 3;
         let graph = (0..cfg.graph_layers)
             .map(|_| {
                 let g = GraphConv::new(cin, cfg.graph_width, device);
@@ -97,7 +110,7 @@ impl SdNet {
         let bound = HEAD_INIT_SCALE / (cin as f64).sqrt();
         let head =
             LinearConfig::new(cin, 3).with_initializer(Initializer::Uniform { min: -bound, max: bound }).init(device);
-        Self { trunk, graph, head, offset_scale: cfg.offset_scale }
+        Self { trunk, graph, head, offset_scale: cfg.offset_scale, multi_scale: cfg.multi_scale }
     }
 
     /// The trunk's feature map of (sketch, mask, blank) `[B, 3, r, r]`.
@@ -108,7 +121,11 @@ impl SdNet {
     /// Offsets `[B, V, 3]` of the template (pooled at `align`, neighbours
     /// `nb`) for input `[B, 3, r, r]`.
     pub fn forward(&self, input: Tensor<4>, align: &VertexAlign, nb: &Neighbours) -> Tensor<3> {
-        let mut x = align.pool(self.features(input));
+        let mut x = if self.multi_scale {
+            align.pool_all(self.trunk.forward_stages(input).into())
+        } else {
+            align.pool(self.features(input))
+        };
         for g in &self.graph {
             x = leaky_relu(g.forward(x, nb), LEAKY_SLOPE);
         }

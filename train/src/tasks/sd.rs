@@ -31,7 +31,7 @@ use rdsr_formats::Mesh;
 use rdsr_npr::measure::mask_extent::{mask_extent, median};
 use rdsr_npr::measure::metrics::{compare_meshes, depth_error, mask_iou, CompareConfig, DepthMap};
 use rdsr_npr::measure::truth::{ground_truth, load_level_meshes, LevelMeshes};
-use rdsr_npr::render::soft::SoftConfig;
+use rdsr_npr::render::soft::{Silhouette, SoftConfig};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -77,7 +77,7 @@ pub struct SdModelConfig {
     pub confidence: ConfidenceConfig,
 }
 
-/// The soft rasteriser's settings (see `rdsr_npr::render::soft::SoftConfig`).
+/// The silhouette renderer's settings (see `rdsr_npr::render::soft::SoftConfig`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RenderConfig {
@@ -89,6 +89,11 @@ pub struct RenderConfig {
     pub eps: f64,
     #[serde(default = "d_near")]
     pub near: f64,
+    /// `antialias` (the hard outline, antialiased: no size bias; the
+    /// default) or `soft_union` (SoftRas' union of the paper, which makes
+    /// the learnt meshes too small); `sigma` and `eps` are the union's.
+    #[serde(default)]
+    pub silhouette: Silhouette,
 }
 
 fn d_resolution() -> usize {
@@ -115,13 +120,19 @@ fn d_near() -> f64 {
 
 impl Default for RenderConfig {
     fn default() -> Self {
-        Self { sigma: d_sigma(), eps: d_eps(), near: d_near() }
+        Self { sigma: d_sigma(), eps: d_eps(), near: d_near(), silhouette: Silhouette::default() }
     }
 }
 
 impl RenderConfig {
     pub fn soft(&self) -> SoftConfig {
-        SoftConfig { sigma: self.sigma, eps: self.eps, near: self.near, ..SoftConfig::default() }
+        SoftConfig {
+            sigma: self.sigma,
+            eps: self.eps,
+            near: self.near,
+            silhouette: self.silhouette,
+            ..SoftConfig::default()
+        }
     }
 }
 
@@ -164,6 +175,7 @@ impl SdConfig {
         if t.batch_size == 0 || (t.epochs == 0 && t.steps == 0) || !(t.learning_rate > 0.0) {
             return Err("train: batch_size, epochs or steps, and learning_rate must be positive".into());
         }
+        t.validate_schedule()?;
         Ok(())
     }
 
