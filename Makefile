@@ -8,6 +8,7 @@
 #   make train-sr             SR-Net on OUT's shards (small preset) -> OUT/runs/sr
 #   make train-sd             SD-Net, DM-Net and the confidence net (small preset, frozen SR-Net) -> OUT/runs/sd
 #   make reconstruct          train-sd, then the learned model, the inflation and the sphere on OUT's test split -> OUT/eval/
+#   make fourleg PSB=<MeshsegBenchmark-1.0.zip>   the four-legs model, trained and evaluated
 #   make bench | fuzz | fetch-psb | clean
 #
 # Each stage has one target per object (see mk/objects.mk), so `make -j2`
@@ -44,7 +45,7 @@ export COLLECTION OUT CONFIG NPR_CONFIG BIN
 KEEP := $(if $(KEEP_GOING),--keep-going,)
 BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview $(BIN)/rdsr-eval $(BIN)/rdsr-infer $(BIN)/rdsr-train
 
-.PHONY: all preview eval eval-inflate eval-sphere prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr train-sd reconstruct test test-rust test-python bench bench-train bench-soft bench-sd fuzz fetch-psb zoo clean venv
+.PHONY: fourleg all preview eval eval-inflate eval-sphere prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr train-sd reconstruct test test-rust test-python bench bench-train bench-soft bench-sd bench-fit fuzz fetch-psb zoo clean venv
 
 # The main job: the shards, their contact sheet, and the inflation
 # baseline's evaluation on the test split (OUT/eval/inflate/report.md).
@@ -135,6 +136,14 @@ train-sr: render train-bin
 train-sd: train-sr
 	$(BIN)/rdsr-train sd --config "$(SD_CONFIG)" --shards "$(OUT)/shards" --sr "$(OUT)/runs/sr" --out "$(OUT)/runs/sd" --variant $(SD_VARIANT) --resume $(SD_FLAGS)
 
+# The four-legs model at CPU scale (about 2 hours on 2 cores): the Princeton
+# four-legs shards, SR-Net and the mesh generator with their four-legs
+# presets, and the sphere, the inflation and the learned model on the test
+# split -> tests/bench/results/fourleg.md (work folder /tmp/fourleg).
+PSB ?= ../shared/data/MeshsegBenchmark-1.0.zip
+fourleg: bins
+	tests/bench/fourleg.sh "$(PSB)"
+
 # --- tests -------------------------------------------------------------------
 
 $(VENV)/.done: tests/requirements.txt
@@ -153,7 +162,7 @@ test-rust:
 test-python: bins $(VENV)/.done
 	$(VENV)/bin/python -m pytest -q tests/oracle
 
-# Writes tests/bench/results/{prep,render,npr,train,softras,sd}.md (about 70 minutes on
+# Writes tests/bench/results/{prep,render,npr,train,softras,sd,fit}.md (about 70 minutes on
 # 2 cores; run it on an otherwise idle machine: the figures are wall-clock).
 # The NPR benchmark installs Debian's blender (Freestyle) when it is missing.
 bench: bins $(VENV)/.done
@@ -163,6 +172,12 @@ bench: bins $(VENV)/.done
 	+$(MAKE) --no-print-directory bench-train
 	+$(MAKE) --no-print-directory bench-soft
 	+$(MAKE) --no-print-directory bench-sd
+	+$(MAKE) --no-print-directory bench-fit
+
+# `rdsr-train fit` on one view of each psb-sample object, antialiased outline
+# against SoftRas' union, measured on the hard silhouettes -> tests/bench/results/fit.md.
+bench-fit: bins
+	tests/bench/fit_psb.sh
 
 # The PyTorch side of the training benchmark lives in its own venv (torch
 # with its libraries is several GB; the tests do not need it).

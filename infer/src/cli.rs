@@ -29,9 +29,10 @@ pub struct InferArgs {
     /// Output folder: one `<sketch stem>.<format>` per sketch.
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, value_enum, default_value_t = Method::Inflate)]
-    pub method: Method,
-    /// `rdsr-train sd` run folder (with --method sdnet).
+    /// `sdnet` when --model is given, else `inflate`.
+    #[arg(long, value_enum)]
+    pub method: Option<Method>,
+    /// `rdsr-train sd` run folder or shipped model (e.g. models/fourleg-cpu); implies --method sdnet.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Silhouette to use instead of flooding the strokes (same size as the sketch; one sketch only).
@@ -160,13 +161,20 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &Reconst
     })
 }
 
+impl InferArgs {
+    /// The method: `--method`, else `sdnet` with `--model` and `inflate` without.
+    pub fn resolved_method(&self) -> Method {
+        self.method.unwrap_or(if self.model.is_some() { Method::Sdnet } else { Method::Inflate })
+    }
+}
+
 /// `rdsr-infer`: every sketch to a mesh; a bad sketch is reported with its
 /// file and the others are still done. Returns the exit code (1 when any failed).
 pub fn infer_run(args: &InferArgs) -> Result<i32> {
     if args.mask.is_some() && args.sketches.len() != 1 {
         bail!("--mask goes with exactly one sketch ({} given)", args.sketches.len());
     }
-    let rec = match crate::learned::for_method(args.method == Method::Sdnet, args.model.as_deref())? {
+    let rec = match crate::learned::for_method(args.resolved_method() == Method::Sdnet, args.model.as_deref())? {
         Some(l) => Reconstructor::Learned(l),
         None => Reconstructor::Inflate(InflateConfig {
             regions: match args.regions {

@@ -72,6 +72,16 @@ fn sdnet_without_a_model_folder_is_refused() {
     assert_eq!(r.status.code(), Some(2));
     assert!(err.contains("runs/sd: no such run folder"), "{err}");
     assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "nothing written");
+    // --model alone means --method sdnet: the same error, not "only used with --method sdnet".
+    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+        .arg(data("blob-lumpy_l0_v12.sketch.png"))
+        .arg("--out")
+        .arg(dir.path())
+        .args(["--model", "runs/sd"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("runs/sd: no such run folder"), "{err}");
     // Without --model at all.
     let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
         .arg(data("blob-lumpy_l0_v12.sketch.png"))

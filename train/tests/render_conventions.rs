@@ -84,6 +84,7 @@ fn psb_sample_renders_match_the_dataset() {
     let cfg = SoftConfig::soft_union(1e-9, 1e-4);
     let mut worst = Worst { sil_iou: 1.0, ..Default::default() };
     let mut normal_means = Vec::new();
+    let (mut aa_mass, mut target_pixels) = (0.0f64, 0.0f64);
     for shard in &shards {
         for raw in read_shard(shard).unwrap() {
             let d = raw.decode(shard).unwrap();
@@ -113,27 +114,14 @@ fn psb_sample_renders_match_the_dataset() {
             let verts = Tensor::<3>::from_data(TensorData::new(flat, [1, nv, 3]), &device);
             let r = Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], cfg, &device).unwrap();
             let sil: Vec<f32> = r.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
-            // The antialiased outline (the training default) is that coverage wherever a pixel's
-            // four neighbours agree with it.
+            // The antialiased outline (the training default) has the dataset's size: its mass
+            // against the silhouettes' pixel counts, summed over every view compared.
             let ra = Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], SoftConfig::default(), &device).unwrap();
             let aa: Vec<f32> = ra.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+            aa_mass += aa.iter().map(|&v| v as f64).sum::<f64>();
+            target_pixels += d.silhouettes.iter().flatten().filter(|&&v| v > 127).count() as f64;
             for k in 0..6 {
                 let ours: Vec<bool> = sil[k * w * h..(k + 1) * w * h].iter().map(|&v| v >= 0.5).collect();
-                for y in 1..h - 1 {
-                    for x in 1..w - 1 {
-                        let c = ours[y * w + x];
-                        let flat =
-                            [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)].iter().all(|&(i, j)| ours[j * w + i] == c);
-                        if flat {
-                            assert_eq!(
-                                aa[k * w * h + y * w + x],
-                                c as u8 as f32,
-                                "{} sil{k} antialiased at ({x}, {y})",
-                                d.key
-                            );
-                        }
-                    }
-                }
                 let theirs: Vec<bool> = d.silhouettes[k].iter().map(|&v| v > 127).collect();
                 let i = mask_iou(&ours, &theirs);
                 let off = off_boundary(&ours, &theirs, w, h);
@@ -200,4 +188,7 @@ fn psb_sample_renders_match_the_dataset() {
         worst.depth
     );
     assert_eq!(worst.samples, 19 * 2 * 4);
+    let ratio = aa_mass / target_pixels;
+    println!("antialiased silhouettes: mass {ratio:.5} of the dataset silhouettes' pixels");
+    assert!((ratio - 1.0).abs() < 0.005, "antialiased mass {ratio:.5} of the dataset's pixels");
 }

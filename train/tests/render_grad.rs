@@ -125,6 +125,7 @@ fn host_ops_chain_exactly() {
         assert!(scale > 0.0 && err < 1e-5, "silhouette op gradient differs by {err:.2e} ({:?})", cfg.silhouette);
     }
     let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], SoftConfig::default(), &device).unwrap();
+    let soft_cams: Vec<SoftCamera> = cams.iter().map(SoftCamera::from_camera).collect();
 
     // Front: autodiff of the whole render = direct part + bary_backward of the barycentric part.
     let verts = Tensor::<3>::from_data(TensorData::new(v.clone(), [2, nv, 3]), &device).require_grad();
