@@ -61,7 +61,8 @@ pub(super) fn image<T: Real>(img: &Image<T>, (w, h): (usize, usize), t: usize) -
         let step = if p < q { T::one() } else { -T::one() };
         let dir = if axis == 0 { [step, T::zero()] } else { [T::zero(), step] };
         let tile = (p / w / t) * tx + (p % w) / t;
-        let Some((alpha, poly, edge)) = run_end(img, img.tile_entries(tile), from, dir, &mut runs) else {
+        let Some((alpha, poly, edge)) = run_end(img, img.tile_entries(tile), (p % w, p / w), from, dir, &mut runs)
+        else {
             continue;
         };
         let half = c::<T>(0.5);
@@ -101,12 +102,13 @@ fn inside<T: Float>(line: [[T; 3]; 4], n: usize, x: T, y: T) -> bool {
     (0..n).all(|k| line[k][0] * x + line[k][1] * y + line[k][2] <= T::zero())
 }
 
-/// Where the covered run of `from + s dir`, `s >= 0`, through the union of
-/// the polygons `entries` ends: `(alpha, polygon, edge)` with `alpha < 1`,
+/// Where the covered run of `from + s dir` (the centre of pixel `(px, py)`),
+/// `s >= 0`, through the union of the polygons `entries` ends: `(alpha, polygon, edge)` with `alpha < 1`,
 /// or `None` when the segment to the neighbour is covered throughout.
 fn run_end<T: Real>(
     img: &Image<T>,
     entries: &[u32],
+    (px, py): (usize, usize),
     from: [T; 2],
     dir: [T; 2],
     runs: &mut Vec<(T, T, u32, u8)>,
@@ -114,6 +116,11 @@ fn run_end<T: Real>(
     runs.clear();
     for &e in entries {
         let poly = &img.polys[e as usize];
+        // A polygon that meets the segment has pixel `p` in its box (binned a pixel wide).
+        let b = poly.bbox;
+        if px < b[0] || px > b[1] || py < b[2] || py > b[3] {
+            continue;
+        }
         // Cyrus-Beck: the parameter interval of the line inside the convex polygon.
         let (mut s_in, mut s_out, mut out_edge) = (T::neg_infinity(), T::infinity(), 0u8);
         let mut hit = true;

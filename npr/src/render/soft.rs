@@ -225,7 +225,7 @@ pub(super) struct Poly<T> {
     /// Per edge: its direction and 1 / its squared length.
     edge: [[T; 3]; 4],
     /// Inclusive pixel box (x0, x1, y0, y1), clipped to the image.
-    bbox: [usize; 4],
+    pub(super) bbox: [usize; 4],
 }
 
 impl<T: Float> Poly<T> {

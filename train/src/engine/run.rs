@@ -279,7 +279,10 @@ pub fn train<T: Task>(mut task: T, o: &RunOptions) -> Result<RunSummary> {
     let session = Instant::now();
     let seconds_before = state.seconds;
     let (mut session_steps, mut session_samples) = (0usize, 0usize);
-    let mut last_checkpoint = (state.step > 0).then_some(state.step);
+    // The step and the epoch rows of the newest checkpoint: the last epoch's
+    // row (with its validation) comes after a checkpoint taken at the last
+    // step, and must be saved too, or a resumed finished run loses it.
+    let mut last_checkpoint = (state.step > 0).then_some((state.step, state.history.epochs.len()));
     let title = format!("{} ({})", task.title(), o.out.display());
     let headline: Vec<String> = task.headline().iter().map(|s| s.to_string()).collect();
     let mut done = state.step >= total_steps;
@@ -324,7 +327,7 @@ pub fn train<T: Task>(mut task: T, o: &RunOptions) -> Result<RunSummary> {
                 state.skipped = stats.skipped.load(Ordering::Relaxed);
                 state.seconds = seconds_before + session.elapsed().as_secs_f64();
                 checkpoint::save(&o.out, &model, &optim, &state, tc.keep_checkpoints)?;
-                last_checkpoint = Some(state.step);
+                last_checkpoint = Some((state.step, state.history.epochs.len()));
             }
             if stop_now {
                 stopped = true;
@@ -378,7 +381,7 @@ pub fn train<T: Task>(mut task: T, o: &RunOptions) -> Result<RunSummary> {
         state.history.write(&o.out, &title)?;
     }
     state.seconds = seconds_before + session.elapsed().as_secs_f64();
-    if !stopped && last_checkpoint != Some(state.step) && state.step > 0 {
+    if !stopped && last_checkpoint != Some((state.step, state.history.epochs.len())) && state.step > 0 {
         checkpoint::save(&o.out, &model, &optim, &state, tc.keep_checkpoints)?;
     }
     state.history.write(&o.out, &title)?;

@@ -75,9 +75,9 @@ pub fn sample(features: Tensor<4>, grid: Tensor<4>) -> Tensor<3> {
 }
 
 /// Vertex-align pooling of fixed points (the template's vertices): the
-/// bilinear taps are computed once on the host, and pooling is four row
-/// gathers of the feature map, the same values as [`sample`] (zeros
-/// outside) at a fraction of its cost on the CPU backend (grid sampling
+/// bilinear taps are computed on the host, and pooling is a product with
+/// the matrix of the taps, the same values as [`sample`] (zeros outside)
+/// at a fraction of its cost on the CPU backend (grid sampling
 /// 8 x 256 x 4 x 4 at 2562 points took 350 ms there).
 #[derive(Debug, Clone)]
 pub struct VertexAlign {
@@ -113,43 +113,35 @@ impl VertexAlign {
         Tensor::cat(parts, 2)
     }
 
-    /// The features `[B, C, h, w]` under each point: `[B, V, C]`.
+    /// The features `[B, C, h, w]` under each point: `[B, V, C]`, as one
+    /// matrix product with the `[V, h w]` matrix of the bilinear taps (its
+    /// backward is a product too: the four row gathers it replaces had a
+    /// single-threaded scatter-add backward on the CPU backend that took
+    /// most of a step once every ResNet stage was pooled).
     fn sample(&self, features: Tensor<4>) -> Tensor<3> {
         let [b, c, fh, fw] = features.dims();
         let device = features.device();
-        let v = self.pixels.len();
-        let rows = features.reshape([b, c, fh * fw]).swap_dims(1, 2);
+        let (v, hw) = (self.pixels.len(), fh * fw);
         // Feature-map coordinates of the pixel positions (align_corners = false).
         let (sx, sy) = (fw as f64 / self.width, fh as f64 / self.height);
-        let mut idx = [vec![0i64; v], vec![0i64; v], vec![0i64; v], vec![0i64; v]];
-        let mut wts = [vec![0f32; v], vec![0f32; v], vec![0f32; v], vec![0f32; v]];
+        let mut taps = vec![0f32; v * hw];
         for (k, &(u, vv)) in self.pixels.iter().enumerate() {
             let (x, y) = ((u + 0.5) * sx - 0.5, (vv + 0.5) * sy - 0.5);
             let (x0, y0) = (x.floor(), y.floor());
             let (ax, ay) = (x - x0, y - y0);
-            for (t, (dx, dy, w)) in
+            for (dx, dy, w) in
                 [(0, 0, (1.0 - ax) * (1.0 - ay)), (1, 0, ax * (1.0 - ay)), (0, 1, (1.0 - ax) * ay), (1, 1, ax * ay)]
-                    .into_iter()
-                    .enumerate()
             {
                 let (xi, yi) = (x0 as i64 + dx, y0 as i64 + dy);
                 if xi >= 0 && yi >= 0 && xi < fw as i64 && yi < fh as i64 {
-                    idx[t][k] = yi * fw as i64 + xi;
-                    wts[t][k] = w as f32;
+                    taps[k * hw + (yi * fw as i64 + xi) as usize] += w as f32;
                 }
             }
         }
-        let mut sum: Option<Tensor<3>> = None;
-        for (i, w) in idx.into_iter().zip(wts) {
-            let i = Tensor::<1, burn::tensor::Int>::from_data(burn::tensor::TensorData::new(i, [v]), &device);
-            let w = Tensor::<3>::from_data(burn::tensor::TensorData::new(w, [1, v, 1]), &device);
-            let g = rows.clone().select(1, i) * w;
-            sum = Some(match sum {
-                Some(s) => s + g,
-                None => g,
-            });
-        }
-        sum.expect("four taps")
+        let taps = Tensor::<2>::from_data(burn::tensor::TensorData::new(taps, [v, hw]), &device);
+        // [B, C, h w] -> [h w, C B], the product [V, C B] -> [B, V, C].
+        let cols = features.reshape([b, c, hw]).swap_dims(0, 2).reshape([hw, c * b]);
+        taps.matmul(cols).reshape([v, c, b]).swap_dims(0, 2).swap_dims(1, 2)
     }
 }
 

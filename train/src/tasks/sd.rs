@@ -734,8 +734,16 @@ pub fn load_run(run: &Path, device: &Device) -> Result<SdRun> {
     let model = checkpoint::load_model(&dir, SdModel::new(&config, device))?.valid();
     let ctx = Context::new(&config, device)?;
     let median_extent = info["provenance"]["median_mask_extent_px"].as_f64();
-    let sr = match info["provenance"]["sr"]["run"].as_str() {
-        Some(p) => crate::tasks::sr::load_run_on(Path::new(p), device)
+    // A shipped model carries its SR-Net beside it (`<run>/sr`); a training
+    // run names the SR-Net run it was trained with.
+    let shipped = run.join("sr");
+    let sr_run = if shipped.join("config.toml").is_file() {
+        Some(shipped.display().to_string())
+    } else {
+        info["provenance"]["sr"]["run"].as_str().map(str::to_string)
+    };
+    let sr = match sr_run {
+        Some(p) => crate::tasks::sr::load_run_on(Path::new(&p), device)
             .map(|(_, m)| m.valid())
             .map_err(|e| format!("the SR-Net run {p} of run.json: {e}")),
         None => Err("the run has no SR-Net".to_string()),
