@@ -102,28 +102,32 @@ fn compare(analytic: &[f64], f: impl Fn(&[f64]) -> f64, x: &[f64], h: f64) -> (f
     (global, local)
 }
 
-#[test]
-fn silhouette_gradients_match_central_differences() {
-    let mut rng = Rng(7);
-    // Faces from sub-pixel to several pixels, some crossing the border (spread
-    // reaches outside the 32 px image at distance 3) and the support radius.
-    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8, silhouette: Silhouette::SoftUnion };
-    let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
-    let cams = [look_at([0.0, 0.0, 3.0], 32), look_at([3.0, 0.5, 0.2], 32), look_at([0.1, 3.0, 0.0], 32)];
-    let state = forward(MeshBatch { vertices: &verts, batch: 2, faces: &faces }, &cams, &cfg).unwrap();
+/// Checks the analytic gradient of `sum(G * S)` (G random in [-1, 1])
+/// against central differences of step `h`: the error over the largest
+/// gradient and the worst relative error must be under `tol`. Returns the
+/// forward's pixel-face pairs (or crossings) and clipped faces.
+#[allow(clippy::too_many_arguments)]
+fn check_gradients(
+    rng: &mut Rng,
+    (verts, faces, batch): (&[f64], &[[u32; 3]], usize),
+    cams: &[SoftCamera],
+    cfg: &SoftConfig,
+    h: f64,
+    tol: (f64, f64),
+    what: &str,
+) -> (usize, usize) {
+    let state = forward(MeshBatch { vertices: verts, batch, faces }, cams, cfg).unwrap();
     assert!(state.silhouettes.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
     let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
-    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
-    let (global, local) = compare(&analytic, |x| loss(x, 2, &faces, &cams, &cfg, &g), &verts, 1e-6);
-    println!("silhouette gradient: max error {global:.2e} of the largest gradient, worst relative {local:.2e}");
-    assert!(global < 1e-3 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+    let analytic = backward(&state, cams, cfg, &g).unwrap();
+    let (global, local) = compare(&analytic, |x| loss(x, batch, faces, cams, cfg, &g), verts, h);
+    println!("{what}: max error {global:.2e} of the largest gradient, worst relative {local:.2e}");
+    assert!(global < tol.0 && local < tol.1, "{what}: gradient error {global:.2e} / {local:.2e}");
+    (state.pairs, state.skipped.clipped)
 }
 
-#[test]
-fn near_plane_clipping_gradients_match_central_differences() {
-    let mut rng = Rng(11);
-    // Large triangles through the camera position: each crosses the near plane.
-    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8, silhouette: Silhouette::SoftUnion };
+/// Large triangles through the camera position (at z = 3): each crosses a near plane of 0.5.
+fn near_plane_triangles(rng: &mut Rng) -> (Vec<f64>, Vec<[u32; 3]>) {
     let mut verts = Vec::new();
     let n = 12;
     for _ in 0..n {
@@ -132,18 +136,33 @@ fn near_plane_clipping_gradients_match_central_differences() {
             verts.extend([rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), z[k]]);
         }
     }
-    let faces: Vec<[u32; 3]> = (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    (verts, (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect())
+}
+
+/// Three cameras at 32x32 around the random meshes.
+fn three_cameras() -> [SoftCamera; 3] {
+    [look_at([0.0, 0.0, 3.0], 32), look_at([3.0, 0.5, 0.2], 32), look_at([0.1, 3.0, 0.0], 32)]
+}
+
+#[test]
+fn silhouette_gradients_match_central_differences() {
+    let mut rng = Rng(7);
+    // Faces from sub-pixel to several pixels, some crossing the border (spread
+    // reaches outside the 32 px image at distance 3) and the support radius.
+    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8, silhouette: Silhouette::SoftUnion };
+    let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
+    check_gradients(&mut rng, (&verts, &faces, 2), &three_cameras(), &cfg, 1e-6, (1e-3, 1e-3), "silhouette gradient");
+}
+
+#[test]
+fn near_plane_clipping_gradients_match_central_differences() {
+    let mut rng = Rng(11);
+    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8, silhouette: Silhouette::SoftUnion };
+    let (verts, faces) = near_plane_triangles(&mut rng);
     let cams = [look_at([0.0, 0.0, 3.0], 24)];
-    let state = forward(MeshBatch { vertices: &verts, batch: 1, faces: &faces }, &cams, &cfg).unwrap();
-    assert!(state.skipped.clipped > 0, "the case must clip faces at the near plane");
-    let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
-    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
-    let (global, local) = compare(&analytic, |x| loss(x, 1, &faces, &cams, &cfg, &g), &verts, 1e-6);
-    println!(
-        "near-plane gradient: max error {global:.2e}, worst relative {local:.2e}, clipped {}",
-        state.skipped.clipped
-    );
-    assert!(global < 1e-3 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+    let (_, clipped) =
+        check_gradients(&mut rng, (&verts, &faces, 1), &cams, &cfg, 1e-6, (1e-3, 1e-3), "near-plane gradient");
+    assert!(clipped > 0, "the case must clip faces at the near plane");
 }
 
 #[test]
@@ -350,38 +369,34 @@ fn antialiased_gradients_match_central_differences() {
     let mut rng = Rng(17);
     let cfg = SoftConfig { tile: 8, ..SoftConfig::default() };
     let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
-    let cams = [look_at([0.0, 0.0, 3.0], 32), look_at([3.0, 0.5, 0.2], 32), look_at([0.1, 3.0, 0.0], 32)];
-    let state = forward(MeshBatch { vertices: &verts, batch: 2, faces: &faces }, &cams, &cfg).unwrap();
-    assert!(state.pairs > 200, "the case must have outline crossings ({})", state.pairs);
-    assert!(state.silhouettes.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
-    let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
-    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
-    let (global, local) = compare(&analytic, |x| loss(x, 2, &faces, &cams, &cfg, &g), &verts, 1e-7);
-    println!("antialiased gradient: max error {global:.2e} of the largest gradient, worst relative {local:.2e}");
-    assert!(global < 1e-4 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+    let (pairs, _) = check_gradients(
+        &mut rng,
+        (&verts, &faces, 2),
+        &three_cameras(),
+        &cfg,
+        1e-7,
+        (1e-4, 1e-3),
+        "antialiased gradient",
+    );
+    assert!(pairs > 200, "the case must have outline crossings ({pairs})");
 }
 
 #[test]
 fn antialiased_near_plane_gradients_match_central_differences() {
     let mut rng = Rng(11);
     let cfg = SoftConfig { near: 0.5, tile: 8, ..SoftConfig::default() };
-    let mut verts = Vec::new();
-    let n = 12;
-    for _ in 0..n {
-        let z = [rng.range(2.2, 2.8), rng.range(2.6, 3.4), rng.range(3.3, 3.9)];
-        for k in 0..3 {
-            verts.extend([rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), z[k]]);
-        }
-    }
-    let faces: Vec<[u32; 3]> = (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let (verts, faces) = near_plane_triangles(&mut rng);
     let cams = [look_at([0.0, 0.0, 3.0], 24)];
-    let state = forward(MeshBatch { vertices: &verts, batch: 1, faces: &faces }, &cams, &cfg).unwrap();
-    assert!(state.skipped.clipped > 0 && state.pairs > 0);
-    let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| rng.range(-1.0, 1.0)).collect();
-    let analytic = backward(&state, &cams, &cfg, &g).unwrap();
-    let (global, local) = compare(&analytic, |x| loss(x, 1, &faces, &cams, &cfg, &g), &verts, 1e-7);
-    println!("antialiased near-plane gradient: max error {global:.2e}, worst relative {local:.2e}");
-    assert!(global < 1e-4 && local < 1e-3, "gradient error {global:.2e} / {local:.2e}");
+    let (pairs, clipped) = check_gradients(
+        &mut rng,
+        (&verts, &faces, 1),
+        &cams,
+        &cfg,
+        1e-7,
+        (1e-4, 1e-3),
+        "antialiased near-plane gradient",
+    );
+    assert!(clipped > 0 && pairs > 0);
 }
 
 /// A closed polygon of `n` triangles around `centre` (a disc of radius `r`),

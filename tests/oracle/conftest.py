@@ -109,6 +109,17 @@ def psb_sample_out(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def variant():
+    """The Mitsuba variant of the Mitsuba oracles (the first that works here), or a skip."""
+    import mitsuba_render
+
+    try:
+        return mitsuba_render.set_variant()
+    except RuntimeError as e:
+        pytest.skip(str(e))
+
+
 def write_obj(path, v, f):
     """OBJ with coordinates rounded to f32 and printed exactly (repr), so the
     binary and numpy see the same numbers whether the reader is f32 or f64."""

@@ -39,14 +39,6 @@ FRAME_CAMERAS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def variant():
-    try:
-        return M.set_variant()
-    except RuntimeError as e:
-        pytest.skip(str(e))
-
-
 def test_fit_obj_has_the_targets_size_in_mitsuba(variant, tmp_path):
     need(PSB_SAMPLE)
     col = tmp_path / "col"

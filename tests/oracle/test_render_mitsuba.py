@@ -37,14 +37,6 @@ MAX_NORMAL_MEAN_DEG = 0.5
 MAX_DEPTH_MAE = 1e-3
 
 
-@pytest.fixture(scope="module")
-def variant():
-    try:
-        return M.set_variant()
-    except RuntimeError as e:
-        pytest.skip(str(e))
-
-
 def test_mitsuba_camera_conventions(variant, tmp_path):
     figs = M.check_conventions(tmp_path)
     print("\nMitsuba convention check:", figs)
