@@ -142,7 +142,7 @@ pub fn fit(o: &FitOptions) -> Result<FitSummary> {
     for step in 0..=o.steps {
         let t0 = Instant::now();
         let verts = base.clone() + model.delta.val();
-        let verts_now = verts.clone();
+        let host_verts = to_host(verts.clone())?;
         let sil = renderer.silhouettes(verts.clone())?;
         let sil_loss = (sil.clone() - target.clone()).powi_scalar(2).mean();
         let lap = topo.laplacian(verts.clone());
@@ -153,11 +153,12 @@ pub fn fit(o: &FitOptions) -> Result<FitSummary> {
         if !value.is_finite() {
             bail!("the loss is {value} at step {step} (lower the learning rate?)");
         }
-        last_sil = to_host(sil.clone())?;
-        last_hard = renderer.hard_silhouettes(&to_host(verts_now)?, 1)?;
+        last_hard = renderer.hard_silhouettes(&host_verts, 1)?;
         let (iou, ratio) = six_view_iou(&last_hard, &target_host, 6);
         rows.push((step, value, iou, ratio));
         if step == o.steps {
+            // The rendered silhouettes are only drawn in fit.png: copied once, at the end.
+            last_sil = to_host(sil)?;
             break;
         }
         let grads = GradientsParams::from_grads(loss.backward(), &model);
