@@ -154,7 +154,11 @@ $(VENV)/.done: tests/requirements.txt
 
 venv: $(VENV)/.done
 
-test: test-rust test-python
+# The Rust tests, with the oracles' virtual environment installed meanwhile
+# (pip mostly downloads and unpacks), then the Python oracles.
+test:
+	+$(MAKE) --no-print-directory -j2 test-rust venv
+	+$(MAKE) --no-print-directory test-python
 
 test-rust:
 	$(CARGO) test --release --locked --workspace

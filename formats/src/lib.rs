@@ -1,7 +1,8 @@
 //! Shared data types and file formats of rdsr: the triangle mesh, its
 //! readers and writers (OFF, OBJ, PLY), validation and cleaning, topology
-//! statistics, the camera, per-object metadata, atomic output, and a
-//! 5x7 bitmap font for image labels.
+//! statistics, the camera, per-object metadata, atomic output, a 5x7
+//! bitmap font for image labels, and the evaluation metrics ([`measure`]:
+//! geometry only, shared by `rdsr-eval` and the trainer's validation).
 
 pub mod atomic;
 pub mod camera;
@@ -12,6 +13,7 @@ pub mod font;
 pub mod frame;
 pub mod hash;
 pub mod io;
+pub mod measure;
 pub mod mesh;
 pub mod meta;
 pub mod obj;
@@ -19,6 +21,7 @@ pub mod off;
 pub mod ply;
 pub mod png;
 pub mod polygon;
+pub mod rng;
 pub mod shard;
 pub mod stage;
 pub mod summary;

@@ -23,7 +23,7 @@ fn main() {
         let big = GrayImage::from_fn(384, 384, |x, y| Luma([255 - sk.get_pixel(x / 3, y / 3)[0]]));
         let mut jpg = Vec::new();
         image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpg, 90).encode_image(&big).unwrap();
-        let ext = rdsr_infer::mask_extent::mask_extent(&s.mask, 128).unwrap() as f64;
+        let ext = rdsr_formats::measure::mask_extent::mask_extent(&s.mask, 128).unwrap() as f64;
         for (g, acc) in gaps.iter().zip(sums.iter_mut()) {
             let cfg = rdsr_infer::sketch_input::SketchConfig {
                 target_extent_px: ext,
@@ -44,7 +44,7 @@ fn main() {
                     let (mut best, mut at) = (0.0f64, (0, 0));
                     for dy in -10i32..=10 {
                         for dx in -10i32..=10 {
-                            let v = rdsr_infer::metrics::mask_iou(&shifted(&m, dx, dy), &got);
+                            let v = rdsr_formats::measure::metrics::mask_iou(&shifted(&m, dx, dy), &got);
                             if v > best {
                                 (best, at) = (v, (dx, dy));
                             }
@@ -53,7 +53,7 @@ fn main() {
                     if *g == default {
                         // The sketch, pixel for pixel, at the mask's best placement.
                         let lines: Vec<bool> = p.sketch.pixels().map(|p| p[0] > 0).collect();
-                        let v = rdsr_infer::metrics::mask_iou(&shifted(&sk, at.0, at.1), &lines);
+                        let v = rdsr_formats::measure::metrics::mask_iou(&shifted(&sk, at.0, at.1), &lines);
                         sketch.0 += v;
                         sketch.1 += 1;
                         sketch.2 += (v >= 0.95) as usize;

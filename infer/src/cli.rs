@@ -1,24 +1,16 @@
 //! Front ends of `rdsr-infer` and `rdsr-eval` (the binaries are thin
 //! `main`s over these functions, which tests call directly).
 
-use crate::inflate::{inflate, InflateConfig, Regions};
+use crate::inflate::{InflateConfig, Regions};
 use crate::mesh_out::{write_mesh, MeshFormat};
-use crate::metrics::{compare_meshes_detailed, depth_error, CompareConfig};
-use crate::sketch_input::{prepare_file, SketchConfig, DEFAULT_TARGET_EXTENT_PX};
+use crate::reconstruct::{Method, Prediction, Reconstruct};
+use crate::sketch_input::{prepare_file, Prepared, SketchConfig, DEFAULT_TARGET_EXTENT_PX};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use rdsr_formats::atomic::write_json_atomic;
+use rdsr_formats::measure::metrics::{compare_meshes_detailed, depth_error, CompareConfig};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// How a sketch becomes a mesh.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Method {
-    /// SD-Net + DM-Net from an `rdsr-train sd` run folder (--model).
-    Sdnet,
-    /// Poisson inflation of the silhouette; needs no model.
-    Inflate,
-}
 
 /// Arguments of `rdsr-infer`.
 #[derive(Debug, Clone, clap::Args)]
@@ -29,7 +21,7 @@ pub struct InferArgs {
     /// Output folder: one `<sketch stem>.<format>` per sketch.
     #[arg(long)]
     pub out: PathBuf,
-    /// `sdnet` when --model is given, else `inflate`.
+    /// `sdnet` when --model is given, else `inflate` (`sphere`: the template, the floor to beat).
     #[arg(long, value_enum)]
     pub method: Option<Method>,
     /// `rdsr-train sd` run folder or shipped model (e.g. models/fourleg-cpu); implies --method sdnet.
@@ -78,58 +70,22 @@ struct Done {
     regions: usize,
 }
 
-/// What turns a prepared sketch into a mesh.
-enum Reconstructor {
-    Inflate(InflateConfig),
-    Learned(Box<crate::learned::Learned>),
+/// The mesh of one sketch, with the sketch's file in the error.
+fn reconstruct(sketch: &Path, rec: &dyn Reconstruct, prepared: &Prepared) -> Result<Prediction> {
+    let what = match rec.method() {
+        Method::Inflate => "inflation",
+        Method::Sdnet => "SD-Net",
+        Method::Sphere => "sphere",
+    };
+    rec.reconstruct(prepared).with_context(|| format!("{}: {what}", sketch.display()))
 }
 
-/// A reconstruction: the mesh, its normals, its number of regions and
-/// SR-Net's sketch of it (`r x r`) or why there is none.
-struct Mesh3 {
-    mesh: rdsr_formats::Mesh,
-    normals: Vec<glam::DVec3>,
-    regions: usize,
-    sr: std::result::Result<(Vec<f32>, usize), String>,
-}
-
-impl Reconstructor {
-    fn name(&self) -> &'static str {
-        match self {
-            Reconstructor::Inflate(_) => "inflate",
-            Reconstructor::Learned(_) => "sdnet",
-        }
-    }
-
-    /// The mesh; with `preview`, SR-Net's sketch of it as well (learned path).
-    fn mesh(&self, sketch: &Path, prepared: &crate::sketch_input::Prepared, preview: bool) -> Result<Mesh3> {
-        match self {
-            Reconstructor::Inflate(icfg) => {
-                let i = inflate(&prepared.mask, icfg).with_context(|| format!("{}: inflation", sketch.display()))?;
-                let sr = Err("needs a trained model: --method sdnet --model RUN".to_string());
-                Ok(Mesh3 { mesh: i.mesh, normals: i.normals, regions: i.regions, sr })
-            }
-            Reconstructor::Learned(l) => {
-                let size = prepared.sketch.width() as usize;
-                let (sk, mk) = (prepared.sketch.as_raw(), prepared.mask.as_raw());
-                let (mesh, normals, sr) = if preview {
-                    l.reconstruct_with_sketch(sk, mk, size)
-                } else {
-                    l.reconstruct(sk, mk, size).map(|(m, n)| (m, n, Err("no preview".to_string())))
-                }
-                .with_context(|| format!("{}: SD-Net", sketch.display()))?;
-                Ok(Mesh3 { mesh, normals, regions: 1, sr: sr.map(|v| (v, l.resolution)) })
-            }
-        }
-    }
-}
-
-fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &Reconstructor) -> Result<Done> {
+fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &dyn Reconstruct) -> Result<Done> {
     let prepared = prepare_file(sketch, args.mask.as_deref(), scfg)?;
-    let inflated = rec.mesh(sketch, &prepared, args.preview)?;
+    let pred = reconstruct(sketch, rec, &prepared)?;
     let stem = sketch.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sketch".into());
     let out = args.out.join(format!("{stem}.{}", args.format.extension()));
-    write_mesh(&out, &inflated.mesh, &inflated.normals, args.format)?;
+    write_mesh(&out, &pred.mesh, &pred.normals, args.format)?;
     if args.preview {
         let input =
             image::open(sketch).with_context(|| format!("{}: reading it again for the preview", sketch.display()))?;
@@ -137,15 +93,16 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &Reconst
             "{} to {} ({}: {} vertices {} faces)",
             sketch.display(),
             out.display(),
-            rec.name(),
-            inflated.mesh.positions.len(),
-            inflated.mesh.faces.len()
+            rec.method().name(),
+            pred.mesh.positions.len(),
+            pred.mesh.faces.len()
         );
-        let sr = match &inflated.sr {
+        let sr = rec.sketch_of(&pred.mesh);
+        let sr = match &sr {
             Ok((v, r)) => Ok((v.as_slice(), *r)),
             Err(why) => Err(why.as_str()),
         };
-        let png = crate::preview::preview(&input, &prepared, &inflated.mesh, sr, &footer).png();
+        let png = crate::preview::preview(&input, &prepared, &pred.mesh, sr, &footer).png();
         rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.preview.png")), &png)?;
     }
     if args.save_input {
@@ -153,12 +110,7 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &Reconst
         rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.sketch.png")), &png(&prepared.sketch))?;
         rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.mask.png")), &png(&prepared.mask))?;
     }
-    Ok(Done {
-        out,
-        vertices: inflated.mesh.positions.len(),
-        faces: inflated.mesh.faces.len(),
-        regions: inflated.regions,
-    })
+    Ok(Done { out, vertices: pred.mesh.positions.len(), faces: pred.mesh.faces.len(), regions: pred.regions })
 }
 
 impl InferArgs {
@@ -174,24 +126,18 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
     if args.mask.is_some() && args.sketches.len() != 1 {
         bail!("--mask goes with exactly one sketch ({} given)", args.sketches.len());
     }
-    let rec = match crate::learned::for_method(args.resolved_method() == Method::Sdnet, args.model.as_deref())? {
-        Some(l) => Reconstructor::Learned(l),
-        None => Reconstructor::Inflate(InflateConfig {
-            regions: match args.regions {
-                RegionsArg::All => Regions::All,
-                RegionsArg::Largest => Regions::Largest,
-            },
-            ..InflateConfig::default()
-        }),
+    let inflation = InflateConfig {
+        regions: match args.regions {
+            RegionsArg::All => Regions::All,
+            RegionsArg::Largest => Regions::Largest,
+        },
+        ..InflateConfig::default()
     };
+    let rec = args.resolved_method().load(args.model.as_deref(), inflation)?;
     // Drawings are scaled to the training masks' median extent: the model's
     // own record, else the example data's.
-    let model_extent = match &rec {
-        Reconstructor::Learned(l) => l.median_extent,
-        Reconstructor::Inflate(_) => None,
-    };
     let scfg = SketchConfig {
-        target_extent_px: args.target_extent.or(model_extent).unwrap_or(DEFAULT_TARGET_EXTENT_PX),
+        target_extent_px: args.target_extent.or(rec.target_extent()).unwrap_or(DEFAULT_TARGET_EXTENT_PX),
         close_gap_px: args.close_gap,
         ..SketchConfig::default()
     };
@@ -206,7 +152,7 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
     let total = Instant::now();
     for sketch in &args.sketches {
         let t = Instant::now();
-        match infer_one(sketch, args, &scfg, &rec) {
+        match infer_one(sketch, args, &scfg, rec.as_ref()) {
             Ok(d) => {
                 if !args.quiet {
                     let line = format!(
@@ -272,7 +218,7 @@ pub struct CompareArgs {
 
 /// `rdsr-eval compare`: the metrics of one predicted mesh against its
 /// ground truth, and the front-view depth error and mask IoU (both meshes
-/// rasterised at the front camera by [`crate::raster`]).
+/// rasterised at the front camera by [`crate::views`]).
 pub fn compare_run(a: &CompareArgs) -> Result<i32> {
     let pred = rdsr_formats::io::read_mesh(&a.pred)?;
     let gt = rdsr_formats::io::read_mesh(&a.gt)?;
@@ -283,14 +229,14 @@ pub fn compare_run(a: &CompareArgs) -> Result<i32> {
     }
     let cfg = CompareConfig { samples: a.samples, seed: a.seed, ..CompareConfig::default() };
     let (metrics, matches) = compare_meshes_detailed(&pred, &gt, &cfg);
-    let dp = crate::raster::front_depth(&pred);
-    let dg = crate::raster::front_depth(&gt);
+    let dp = crate::views::front_depth(&pred);
+    let dg = crate::views::front_depth(&gt);
     let depth = depth_error(&dp, &dg);
     if let Some(path) = &a.dump_samples {
         write_json_atomic(path, &matches)?;
     }
     if let Some(path) = &a.dump_depth {
-        let map = |d: &crate::metrics::DepthMap| serde_json::json!({"width": d.width, "height": d.height, "depth": d.depth, "mask": d.mask});
+        let map = |d: &rdsr_formats::measure::metrics::DepthMap| serde_json::json!({"width": d.width, "height": d.height, "depth": d.depth, "mask": d.mask});
         write_json_atomic(path, &serde_json::json!({"pred": map(&dp), "gt": map(&dg)}))?;
     }
     if a.json {
@@ -321,7 +267,7 @@ pub fn compare_run(a: &CompareArgs) -> Result<i32> {
 
 /// `rdsr-eval mask-extent`: median front-mask extent of a set of shards.
 pub fn mask_extent_run(shards: &Path, split: Option<&str>) -> Result<i32> {
-    let (m, n) = crate::mask_extent::shards_median_extent(shards, split)?;
+    let (m, n) = rdsr_formats::measure::mask_extent::shards_median_extent(shards, split)?;
     println!("median mask extent {m} px over {n} samples");
     Ok(0)
 }

@@ -8,10 +8,10 @@
 //!
 //! Per sample:
 //! * **depth map error** and **mask IoU**: the front depth maps of both
-//!   meshes from the same z-buffer ([`crate::render::depth_map`]), compared
-//!   over the pixels inside both masks ([`crate::metrics::depth_error`]);
+//!   meshes from the same z-buffer ([`crate::views::depth_map`]), compared
+//!   over the pixels inside both masks ([`rdsr_formats::measure::metrics::depth_error`]);
 //! * **normal distance, Chamfer-L2, F-score** at 0.01 and 0.02
-//!   ([`crate::metrics::compare_meshes`], `--points` per surface, seed 0);
+//!   ([`rdsr_formats::measure::metrics::compare_meshes`], `--points` per surface, seed 0);
 //! * **six-view IoU**: hard silhouettes of both meshes in the frame's six
 //!   cameras (raster, every face), per view and their mean;
 //! * **gt_check_iou**: the smallest IoU of the ground truth's six
@@ -22,56 +22,25 @@
 //! every output file has the same bytes for any thread count; the times
 //! are only in the summary line printed at the end.
 
-use crate::inflate::{inflate, InflateConfig};
+use crate::inflate::InflateConfig;
 use crate::mesh_out::{write_mesh, MeshFormat};
-use crate::metrics::{compare_meshes, depth_error, mask_iou, CompareConfig};
+pub use crate::reconstruct::{sphere_mesh, SPHERE_LEVEL, SPHERE_RADIUS};
+use crate::reconstruct::{Method, Prediction, Reconstruct};
 use crate::report::GalleryRow;
-pub use crate::truth::{ground_truth, load_level_meshes, LevelMeshes};
+use crate::sketch_input::Prepared;
 use anyhow::{anyhow, bail, Context, Result};
 use glam::DVec3;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use rdsr_formats::frame::FrontFrame;
+use rdsr_formats::measure::metrics::{compare_meshes, depth_error, mask_iou, CompareConfig};
+pub use rdsr_formats::measure::truth::{ground_truth, load_level_meshes, LevelMeshes};
 use rdsr_formats::meta::{Manifest, SampleMeta};
 use rdsr_formats::shard::{read_shard, verify_sha256, DecodedSample, RawSample};
 use rdsr_formats::Mesh;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// How `rdsr-eval` reconstructs a sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum EvalMethod {
-    /// SD-Net + DM-Net from an `rdsr-train sd` run folder (--model).
-    Sdnet,
-    /// Poisson inflation of the sample's mask.
-    Inflate,
-    /// The template: an icosphere of radius 0.5 (level 4, 2562 vertices), whatever the input.
-    Sphere,
-}
-
-impl EvalMethod {
-    pub fn name(self) -> &'static str {
-        match self {
-            EvalMethod::Sdnet => "sdnet",
-            EvalMethod::Inflate => "inflate",
-            EvalMethod::Sphere => "sphere",
-        }
-    }
-
-    pub fn describe(self) -> &'static str {
-        match self {
-            EvalMethod::Sdnet => "SD-Net + DM-Net",
-            EvalMethod::Inflate => "Poisson inflation of the sample's mask (no model)",
-            EvalMethod::Sphere => "the template icosphere, radius 0.5, level 4 (2562 vertices), for every sample",
-        }
-    }
-}
-
-/// Radius of the sphere baseline (SD-Net's template).
-pub const SPHERE_RADIUS: f64 = 0.5;
-/// Subdivision level of the sphere baseline.
-pub const SPHERE_LEVEL: u32 = 4;
 
 /// Arguments of the evaluation (`rdsr-eval` without a subcommand).
 #[derive(Debug, Clone, clap::Args)]
@@ -83,7 +52,7 @@ pub struct EvalArgs {
     #[arg(long, default_value = "test")]
     pub split: String,
     #[arg(long, value_enum)]
-    pub method: EvalMethod,
+    pub method: Method,
     /// `rdsr-train sd` run folder (with --method sdnet).
     #[arg(long)]
     pub model: Option<PathBuf>,
@@ -121,7 +90,7 @@ pub struct EvalArgs {
 
 impl EvalArgs {
     /// Arguments with the defaults of the command line.
-    pub fn new(shards: &Path, split: &str, method: EvalMethod, out: &Path) -> Self {
+    pub fn new(shards: &Path, split: &str, method: Method, out: &Path) -> Self {
         Self {
             shards: shards.into(),
             split: split.into(),
@@ -192,75 +161,48 @@ pub struct EvalOutcome {
     pub seconds: f64,
 }
 
-/// The sphere baseline's mesh and vertex normals.
-pub fn sphere_mesh() -> (Mesh, Vec<DVec3>) {
-    let mut m = rdsr_data::icosphere::icosphere(SPHERE_LEVEL);
-    let normals = m.positions.iter().map(|p| p.normalize()).collect();
-    for p in &mut m.positions {
-        *p *= SPHERE_RADIUS;
-    }
-    (m, normals)
-}
-
-/// How samples are reconstructed: a method, with its model when it has one.
-pub enum Predictor {
-    Sdnet(Box<crate::learned::Learned>),
-    Inflate,
-    Sphere,
-}
-
-impl Predictor {
-    /// The predictor of `method` (`model`: the run folder of `sdnet`).
-    pub fn new(method: EvalMethod, model: Option<&Path>) -> Result<Self> {
-        Ok(match crate::learned::for_method(method == EvalMethod::Sdnet, model)? {
-            Some(l) => Predictor::Sdnet(l),
-            None if method == EvalMethod::Sphere => Predictor::Sphere,
-            None => Predictor::Inflate,
-        })
-    }
-}
-
-/// The prediction for a sample (from its sketch and mask, as in training):
-/// mesh and vertex normals in the front frame.
-pub fn predict(p: &Predictor, sample: &DecodedSample) -> Result<(Mesh, Vec<DVec3>)> {
-    match p {
-        Predictor::Sdnet(l) => {
-            let sketch = sample.sketch.as_ref().ok_or_else(|| anyhow!("the sample has no sketch.png"))?;
-            l.reconstruct(sketch, &sample.mask, sample.width as usize)
+/// The prediction for a sample, from its sketch and its mask as training
+/// sees them (the sample's own `mask.png` is the silhouette).
+pub fn predict(rec: &dyn Reconstruct, sample: &DecodedSample) -> Result<Prediction> {
+    let image = |v: &[u8], what: &str| {
+        image::GrayImage::from_raw(sample.width, sample.height, v.to_vec())
+            .ok_or_else(|| anyhow!("{what} has the wrong number of pixels"))
+    };
+    let mask = image(&sample.mask, "mask.png")?;
+    let sketch = match &sample.sketch {
+        Some(s) => image(s, "sketch.png")?,
+        None if rec.needs_sketch() => bail!("the sample has no sketch.png"),
+        None => image::GrayImage::new(sample.width, sample.height),
+    };
+    if rec.method() == Method::Inflate {
+        let cam = &sample.meta.view.front.camera;
+        let front = crate::front::camera();
+        let frame = FrontFrame::of_view(&sample.meta.view);
+        let same = cam.width == front.width
+            && cam.height == front.height
+            && (cam.fov_y_deg - front.fov_y_deg).abs() < 1e-9
+            && (frame.distance - crate::front::DISTANCE).abs() < 1e-9;
+        if !same {
+            bail!(
+                "the inflation works in the dataset's front camera ({}x{}, {} deg, distance {}); this sample's is {}x{}, {} deg, distance {}",
+                front.width, front.height, front.fov_y_deg, crate::front::DISTANCE,
+                cam.width, cam.height, cam.fov_y_deg, frame.distance
+            );
         }
-        Predictor::Sphere => Ok(sphere_mesh()),
-        Predictor::Inflate => {
-            let cam = &sample.meta.view.front.camera;
-            let front = crate::front::camera();
-            let frame = FrontFrame::of_view(&sample.meta.view);
-            let same = cam.width == front.width
-                && cam.height == front.height
-                && (cam.fov_y_deg - front.fov_y_deg).abs() < 1e-9
-                && (frame.distance - crate::front::DISTANCE).abs() < 1e-9;
-            if !same {
-                bail!(
-                    "the inflation works in the dataset's front camera ({}x{}, {} deg, distance {}); this sample's is {}x{}, {} deg, distance {}",
-                    front.width, front.height, front.fov_y_deg, crate::front::DISTANCE,
-                    cam.width, cam.height, cam.fov_y_deg, frame.distance
-                );
-            }
-            let mask = image::GrayImage::from_raw(sample.width, sample.height, sample.mask.clone())
-                .ok_or_else(|| anyhow!("mask.png has the wrong number of pixels"))?;
-            let out = inflate(&mask, &InflateConfig::default()).context("inflating mask.png")?;
-            Ok((out.mesh, out.normals))
-        }
+        return rec.reconstruct(&Prepared::from_dataset(sketch, mask)).context("inflating mask.png");
     }
+    rec.reconstruct(&Prepared::from_dataset(sketch, mask))
 }
 
 /// Evaluates one sample: its result, the prediction with its vertex normals, and the ground truth.
 pub fn evaluate_sample(
     sample: &DecodedSample,
     meshes: &LevelMeshes,
-    predictor: &Predictor,
+    rec: &dyn Reconstruct,
     points: usize,
 ) -> Result<(SampleResult, Mesh, Vec<DVec3>, Mesh)> {
     let gt = ground_truth(&sample.meta, meshes)?;
-    let (pred, normals) = predict(predictor, sample)?;
+    let Prediction { mesh: pred, normals, .. } = predict(rec, sample)?;
     if pred.faces.is_empty() || pred.area() <= 0.0 {
         bail!("the prediction has no surface");
     }
@@ -268,9 +210,9 @@ pub fn evaluate_sample(
     let cams = frame.cameras();
     let cfg = CompareConfig { samples: points, seed: 0, thresholds: vec![0.01, 0.02] };
     let m = compare_meshes(&pred, &gt, &cfg);
-    let depth = depth_error(&crate::render::depth_map(&pred, &cams[0]), &crate::render::depth_map(&gt, &cams[0]));
-    let sp = crate::render::silhouettes(&pred, &cams);
-    let sg = crate::render::silhouettes(&gt, &cams);
+    let depth = depth_error(&crate::views::depth_map(&pred, &cams[0]), &crate::views::depth_map(&gt, &cams[0]));
+    let sp = crate::views::silhouettes(&pred, &cams);
+    let sg = crate::views::silhouettes(&gt, &cams);
     let iou: [f64; 6] = std::array::from_fn(|k| mask_iou(&sp[k], &sg[k]));
     let gt_check_iou = (0..6)
         .map(|k| {
@@ -414,7 +356,7 @@ pub fn gallery_picks(results: &[SampleResult]) -> Vec<(&'static str, usize)> {
 
 /// Runs the evaluation and returns what it found (writes only `--save-meshes`' meshes).
 pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
-    let predictor = Predictor::new(args.method, args.model.as_deref())?;
+    let rec = args.method.load(args.model.as_deref(), InflateConfig::default())?;
     if args.points == 0 {
         bail!("--points must be at least 1");
     }
@@ -452,7 +394,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
             let r = match item {
                 Err(f) => Err(f.clone()),
                 Ok(item) => item.decode().and_then(|s| {
-                    evaluate_sample(&s, &meshes, &predictor, args.points)
+                    evaluate_sample(&s, &meshes, rec.as_ref(), args.points)
                         .and_then(|(r, pred, normals, _)| {
                             if args.save_meshes {
                                 let path = meshes_dir.join(format!("{}.obj", s.key));
@@ -486,7 +428,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
         .map(|(role, i)| -> Result<GalleryRow> {
             let Ok(item) = &items[from[i]] else { unreachable!("results come from decodable items") };
             let s = item.decode().map_err(|f| anyhow!("{}: {}", f.key, f.error))?;
-            let (result, pred, _, gt) = evaluate_sample(&s, &meshes, &predictor, args.points)?;
+            let (result, pred, _, gt) = evaluate_sample(&s, &meshes, rec.as_ref(), args.points)?;
             Ok(GalleryRow {
                 role,
                 result,

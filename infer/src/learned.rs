@@ -1,17 +1,16 @@
 //! `--method sdnet`: the mesh generator of an `rdsr-train sd` run folder
-//! (SD-Net + DM-Net, its newest checkpoint) on a sketch in the dataset's
-//! form, on the CPU. Its run folder also says how large the training masks
-//! were (their median extent), which the sketch preprocessing scales to.
+//! or a shipped model (SD-Net + DM-Net, its newest checkpoint) on a sketch
+//! in the dataset's form, on the CPU. Its run folder also says how large
+//! the training masks were (their median extent), which the sketch
+//! preprocessing scales to.
 
-use anyhow::{bail, Context as _, Result};
-use glam::DVec3;
+use crate::reconstruct::{Method, Prediction, Reconstruct};
+use crate::sketch_input::Prepared;
+use anyhow::{Context as _, Result};
 use rdsr_formats::Mesh;
-use rdsr_train::tasks::sd::{load_run, SdRun};
+use rdsr_train::tasks::sd::infer::{load_run, SdRun};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
-
-/// SR-Net's sketch of a reconstruction (`resolution x resolution` in [0, 1]), or why there is none.
-pub type SrSketch = std::result::Result<Vec<f32>, String>;
 
 /// A loaded model. The networks run one sketch at a time (behind a lock,
 /// so that evaluation threads can share one model).
@@ -21,18 +20,6 @@ pub struct Learned {
     /// The median front-mask extent of the training masks, pixels at 128x128.
     pub median_extent: Option<f64>,
     pub resolution: usize,
-}
-
-/// The model a method needs: `model` loaded for `--method sdnet` (`sdnet`),
-/// none for the others. `--method sdnet` without `--model`, and `--model`
-/// with another method, are refused (`rdsr-infer` and `rdsr-eval` alike).
-pub fn for_method(sdnet: bool, model: Option<&Path>) -> Result<Option<Box<Learned>>> {
-    match (sdnet, model) {
-        (true, Some(m)) => Ok(Some(Box::new(Learned::load(m)?))),
-        (true, None) => bail!("--method sdnet needs --model <an rdsr-train sd run folder>"),
-        (false, Some(_)) => bail!("--model is only used with --method sdnet"),
-        (false, None) => Ok(None),
-    }
 }
 
 impl Learned {
@@ -48,23 +35,24 @@ impl Learned {
             dir: dir.into(),
         })
     }
+}
 
-    /// The mesh (in the front camera's frame and the dataset's scale) and
-    /// its vertex normals for a `size x size` sketch and mask (L8, 255 = set).
-    pub fn reconstruct(&self, sketch: &[u8], mask: &[u8], size: usize) -> Result<(Mesh, Vec<DVec3>)> {
-        let r = self.run.lock().unwrap().reconstruct(sketch, mask, size, false)?;
-        Ok((Mesh::new(r.positions, r.faces), r.normals))
+impl Reconstruct for Learned {
+    fn method(&self) -> Method {
+        Method::Sdnet
     }
-
-    /// [`Learned::reconstruct`], with the frozen SR-Net's sketch of the
-    /// mesh's normal map (`resolution x resolution` in [0, 1]) or why there is none.
-    pub fn reconstruct_with_sketch(
-        &self,
-        sketch: &[u8],
-        mask: &[u8],
-        size: usize,
-    ) -> Result<(Mesh, Vec<DVec3>, SrSketch)> {
-        let r = self.run.lock().unwrap().reconstruct(sketch, mask, size, true)?;
-        Ok((Mesh::new(r.positions, r.faces), r.normals, r.sr_sketch))
+    fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
+        let size = input.sketch.width() as usize;
+        let r = self.run.lock().unwrap().reconstruct(input.sketch.as_raw(), input.mask.as_raw(), size)?;
+        Ok(Prediction { mesh: Mesh::new(r.positions, r.faces), normals: r.normals, regions: 1 })
+    }
+    fn needs_sketch(&self) -> bool {
+        true
+    }
+    fn target_extent(&self) -> Option<f64> {
+        self.median_extent
+    }
+    fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
+        self.run.lock().unwrap().sketch_of(&mesh.positions).map(|v| (v, self.resolution))
     }
 }

@@ -1,12 +1,13 @@
 //! Sketch to mesh for rdsr: any drawing brought into the dataset's form
-//! ([`sketch_input`]), the non-learned Poisson inflation baseline
-//! ([`inflate`]), the paper's metrics ([`metrics`]), the evaluation of a
-//! split ([`eval`], [`report`]), the previews ([`preview`]) and the
-//! command-line front ends of `rdsr-infer` and `rdsr-eval` ([`cli`]).
+//! ([`sketch_input`]), one reconstruction path for every method
+//! ([`reconstruct`]: the Poisson inflation baseline [`inflate`], the
+//! template sphere, the learned model [`learned`]), the evaluation of a
+//! split ([`eval`], [`report`]) over depth maps and silhouettes
+//! ([`views`]; the metrics are `rdsr_formats::measure`'s), shaded pictures
+//! ([`shading`]) and previews ([`preview`]), and the command-line front
+//! ends of `rdsr-infer` and `rdsr-eval` ([`cli`]).
 
 pub mod cli;
-/// The metrics live in `rdsr_npr::measure`, shared with the trainer's validation.
-pub use rdsr_npr::measure::{closest, mask_extent, metrics, truth};
 pub mod eval;
 pub mod front;
 pub mod inflate;
@@ -14,7 +15,8 @@ pub mod learned;
 pub mod mesh_out;
 pub mod outline;
 pub mod preview;
-pub mod raster;
-pub mod render;
+pub mod reconstruct;
 pub mod report;
+pub mod shading;
 pub mod sketch_input;
+pub mod views;

@@ -2,11 +2,11 @@
 //! side by side: the input drawing, the cleaned 128x128 sketch over its
 //! silhouette, the mesh shaded from the front and from three other views
 //! (three-quarter, side, top; Lambert shading of the z-buffer,
-//! [`crate::render::shade`]), and SR-Net's sketch of the mesh's normal
+//! [`crate::shading::shade`]), and SR-Net's sketch of the mesh's normal
 //! map (the learned path's frozen SR-Net; without one the panel says why).
 
-use crate::render::{orbit_camera, shade, Rgb};
 use crate::report::sketch_panel;
+use crate::shading::{orbit_camera, shade, Rgb};
 use crate::sketch_input::Prepared;
 use rdsr_formats::font::text_width;
 use rdsr_formats::Mesh;

@@ -11,7 +11,7 @@
 //! None of them holds a time, so they have the same bytes for any thread count.
 
 use crate::eval::{EvalArgs, EvalOutcome, Failed, SampleResult, VIEW_NAMES};
-use crate::render::{colour_map, shade, Rgb};
+use crate::shading::{colour_map, shade, Rgb};
 use anyhow::Result;
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};
 use rdsr_formats::font::{text_width, GLYPH_H};
@@ -505,7 +505,7 @@ pub struct GalleryRow {
 
 /// Per-vertex distance of `from` to the surface of `to`.
 pub fn vertex_distances(from: &Mesh, to: &Mesh) -> Vec<f64> {
-    let cp = crate::closest::ClosestPoints::new(to);
+    let cp = rdsr_formats::measure::closest::ClosestPoints::new(to);
     from.positions.iter().map(|&p| cp.query(p).map(|c| c.distance).unwrap_or(f64::NAN)).collect()
 }
 

@@ -186,6 +186,16 @@ pub struct Prepared {
     pub dark_on_light: bool,
 }
 
+impl Prepared {
+    /// A sketch and silhouette already in the dataset's form (a shard's
+    /// `sketch.png` and `mask.png`): taken as they are, at scale 1 and the
+    /// dataset's line width.
+    pub fn from_dataset(sketch: GrayImage, mask: GrayImage) -> Self {
+        let stroke_width_px = SketchConfig::default().line_width_px;
+        Self { sketch, mask, scale: 1.0, stroke_width_px, restroked: false, dark_on_light: false }
+    }
+}
+
 /// A binarised input: `true` on strokes (or inside, for a mask).
 struct Binary {
     width: usize,

@@ -10,7 +10,8 @@ mod common;
 
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::shard::{read_shard, ShardWriter, MEMBERS};
-use rdsr_infer::eval::{eval_run, evaluate, EvalArgs, EvalMethod};
+use rdsr_infer::eval::{eval_run, evaluate, EvalArgs};
+use rdsr_infer::reconstruct::Method;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -35,7 +36,7 @@ fn split() -> String {
     m.shards[0].split.clone()
 }
 
-fn args(method: EvalMethod, out: &Path) -> EvalArgs {
+fn args(method: Method, out: &Path) -> EvalArgs {
     EvalArgs::new(&rendered().join("shards"), &split(), method, out)
 }
 
@@ -74,11 +75,11 @@ const METRICS: [&str; 16] = [
 fn inflate_and_sphere_write_every_output_and_inflate_wins_where_it_should() {
     let dir = tempfile::tempdir().unwrap();
     let mut rows = BTreeMap::new();
-    for method in [EvalMethod::Inflate, EvalMethod::Sphere] {
+    for method in [Method::Inflate, Method::Sphere] {
         let out = dir.path().join(method.name());
         let mut a = args(method, &out);
         a.every = 2;
-        a.save_meshes = method == EvalMethod::Inflate;
+        a.save_meshes = method == Method::Inflate;
         let t = std::time::Instant::now();
         assert_eq!(eval_run(&a).unwrap(), 0);
         println!("{}: 54 samples in {:.1} s", method.name(), t.elapsed().as_secs_f64());
@@ -174,10 +175,10 @@ fn ground_truth_depth_matches_the_shard() {
         let level = rdsr_formats::io::read_mesh(&out.join(&s.meta.level_mesh)).unwrap();
         let frame = FrontFrame::of_view(&s.meta.view);
         let gt = frame.mesh(&level);
-        let d = rdsr_infer::render::depth_map(&gt, &frame.cameras()[0]);
+        let d = rdsr_infer::views::depth_map(&gt, &frame.cameras()[0]);
         let (z0, z1) = (s.meta.depth["z_min"].as_f64().unwrap(), s.meta.depth["z_max"].as_f64().unwrap());
         let shard_mask: Vec<bool> = s.depth.iter().map(|&v| v != 0).collect();
-        let iou = rdsr_infer::metrics::mask_iou(&d.mask, &shard_mask);
+        let iou = rdsr_formats::measure::metrics::mask_iou(&d.mask, &shard_mask);
         let mut diff = 0.0f64;
         for k in 0..d.mask.len() {
             if d.mask[k] && shard_mask[k] {
@@ -202,7 +203,7 @@ fn outputs_do_not_depend_on_the_thread_count() {
     let mut outs = Vec::new();
     for threads in [1, 2] {
         let out = dir.path().join(format!("t{threads}"));
-        let mut a = args(EvalMethod::Inflate, &out);
+        let mut a = args(Method::Inflate, &out);
         a.limit = Some(8);
         a.points = 2000;
         a.threads = Some(threads);
@@ -284,7 +285,7 @@ fn bad_samples_are_reported_and_the_rest_finish() {
     rdsr_formats::atomic::write_json_atomic(&shards.join("manifest.json"), &m).unwrap();
 
     let eval_out = out.join("eval");
-    let mut a = EvalArgs::new(&shards, &split, EvalMethod::Inflate, &eval_out);
+    let mut a = EvalArgs::new(&shards, &split, Method::Inflate, &eval_out);
     a.points = 2000;
     let outcome = evaluate(&a).unwrap();
     let failed: BTreeMap<&str, &str> = outcome.failed.iter().map(|f| (f.key.as_str(), f.error.as_str())).collect();
@@ -304,7 +305,7 @@ fn bad_samples_are_reported_and_the_rest_finish() {
     let report = std::fs::read_to_string(eval_out.join("report.md")).unwrap();
     assert!(report.contains("## Failed") && report.contains("3 failed"), "{report}");
     // No usable sample at all is an error, not an empty report.
-    let mut a = EvalArgs::new(&shards, "nosuchsplit", EvalMethod::Inflate, &eval_out);
+    let mut a = EvalArgs::new(&shards, "nosuchsplit", Method::Inflate, &eval_out);
     a.quiet = true;
     assert!(evaluate(&a).unwrap_err().to_string().contains("no shard of split 'nosuchsplit'"));
 }

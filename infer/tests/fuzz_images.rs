@@ -12,8 +12,8 @@ mod common;
 
 use common::*;
 use image::DynamicImage;
+use rdsr_formats::rng::SplitMix64;
 use rdsr_infer::inflate::{inflate, InflateConfig};
-use rdsr_infer::metrics::SplitMix64;
 use rdsr_infer::sketch_input::{prepare_bytes, SketchConfig};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::{Duration, Instant};

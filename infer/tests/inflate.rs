@@ -7,10 +7,10 @@ mod common;
 use common::*;
 use image::GrayImage;
 use rdsr_infer::inflate::{inflate, InflateConfig, Regions};
-use rdsr_infer::raster::front_silhouette;
+use rdsr_infer::views::front_silhouette;
 
 fn silhouette_iou(mask: &GrayImage, mesh: &rdsr_formats::Mesh) -> f64 {
-    rdsr_infer::metrics::mask_iou(&front_silhouette(mesh), &as_bools(mask))
+    rdsr_formats::measure::metrics::mask_iou(&front_silhouette(mesh), &as_bools(mask))
 }
 
 #[test]

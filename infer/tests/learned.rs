@@ -36,7 +36,7 @@ fn sdnet_checkpoint_reconstructs_a_sketch() {
     let shards = out.join("shards");
     let run_opts = |dir: &str| RunOptions::new(&shards, &out.join(dir));
     let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
-    let mut sr = rdsr_train::config::SrConfig::read(&configs.join("sr-small.toml")).unwrap();
+    let mut sr = rdsr_train::tasks::sr::SrConfig::read(&configs.join("sr-small.toml")).unwrap();
     sr.train.steps = 30;
     sr.train.checkpoint_every = 0;
     sr.train.validate_every = 0;
@@ -90,8 +90,8 @@ fn sdnet_checkpoint_reconstructs_a_sketch() {
     let prepared = image::open(res.join("pitted.mask.png")).unwrap().to_luma8();
     let truth: Vec<bool> = prepared.as_raw().iter().map(|&v| v > 127).collect();
     let iou_of = |m: &rdsr_formats::Mesh| {
-        let dm = rdsr_infer::raster::front_depth(m);
-        rdsr_infer::metrics::mask_iou(&dm.mask, &truth)
+        let dm = rdsr_infer::views::front_depth(m);
+        rdsr_formats::measure::metrics::mask_iou(&dm.mask, &truth)
     };
     let (sphere, _) = rdsr_infer::eval::sphere_mesh();
     let (ours, theirs) = (iou_of(&mesh), iou_of(&sphere));

@@ -29,7 +29,7 @@ fn upscale(img: &GrayImage, k: u32, invert: bool) -> GrayImage {
 }
 
 fn extent(img: &GrayImage) -> f64 {
-    rdsr_infer::mask_extent::mask_extent(img.as_raw(), img.width() as usize).unwrap() as f64
+    rdsr_formats::measure::mask_extent::mask_extent(img.as_raw(), img.width() as usize).unwrap() as f64
 }
 
 fn image_bbox(img: &GrayImage) -> (i32, i32, i32, i32) {

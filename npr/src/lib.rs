@@ -11,6 +11,5 @@
 //!   shard per object), the manifest and the contact sheets (`rdsr-preview`).
 
 pub mod lines;
-pub mod measure;
 pub mod render;
 pub mod stage;

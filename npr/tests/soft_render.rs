@@ -5,26 +5,13 @@
 //! depend on the thread count, and bad geometry that is skipped and
 //! counted without NaN.
 
-use rdsr_npr::render::soft::{backward, forward, MeshBatch, Silhouette, SoftCamera, SoftConfig};
+use rdsr_formats::rng::SplitMix64;
+use rdsr_npr::render::camera::PixelCamera;
+use rdsr_npr::render::soft::{backward, forward, MeshBatch, Silhouette, SoftConfig};
 use rdsr_npr::render::zbuffer::{bary_backward, barycentrics, rasterize};
 
-/// A small deterministic generator (SplitMix64), so the cases never change.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.next()
-    }
-}
-
 /// A camera at `eye` looking at the origin (up +y unless along it), fov 50 degrees.
-fn look_at(eye: [f64; 3], size: usize) -> SoftCamera {
+fn look_at(eye: [f64; 3], size: usize) -> PixelCamera {
     let f = normalize([-eye[0], -eye[1], -eye[2]]);
     let up = if f[1].abs() > 0.99 { [0.0, 0.0, 1.0] } else { [0.0, 1.0, 0.0] };
     let r = normalize(cross(f, up));
@@ -33,7 +20,7 @@ fn look_at(eye: [f64; 3], size: usize) -> SoftCamera {
     let translation = [0, 1, 2].map(|i| -(rotation[i][0] * eye[0] + rotation[i][1] * eye[1] + rotation[i][2] * eye[2]));
     let t = (25f64).to_radians().tan();
     let half = size as f64 / 2.0;
-    SoftCamera {
+    PixelCamera {
         rotation,
         translation,
         fx: half / t,
@@ -56,7 +43,7 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
 
 /// A random "blob": `n` random triangles, each around a random centre, sized
 /// from a fraction of a pixel to several pixels at 32x32.
-fn random_mesh(rng: &mut Rng, batch: usize, n: usize, spread: f64, size: f64) -> (Vec<f64>, Vec<[u32; 3]>) {
+fn random_mesh(rng: &mut SplitMix64, batch: usize, n: usize, spread: f64, size: f64) -> (Vec<f64>, Vec<[u32; 3]>) {
     let mut verts = Vec::new();
     for _ in 0..batch {
         for _ in 0..n {
@@ -72,7 +59,7 @@ fn random_mesh(rng: &mut Rng, batch: usize, n: usize, spread: f64, size: f64) ->
     (verts, faces)
 }
 
-fn loss(verts: &[f64], batch: usize, faces: &[[u32; 3]], cams: &[SoftCamera], cfg: &SoftConfig, g: &[f64]) -> f64 {
+fn loss(verts: &[f64], batch: usize, faces: &[[u32; 3]], cams: &[PixelCamera], cfg: &SoftConfig, g: &[f64]) -> f64 {
     let s = forward(MeshBatch { vertices: verts, batch, faces }, cams, cfg).unwrap();
     s.silhouettes.iter().zip(g).map(|(a, b)| a * b).sum()
 }
@@ -108,9 +95,9 @@ fn compare(analytic: &[f64], f: impl Fn(&[f64]) -> f64, x: &[f64], h: f64) -> (f
 /// forward's pixel-face pairs (or crossings) and clipped faces.
 #[allow(clippy::too_many_arguments)]
 fn check_gradients(
-    rng: &mut Rng,
+    rng: &mut SplitMix64,
     (verts, faces, batch): (&[f64], &[[u32; 3]], usize),
-    cams: &[SoftCamera],
+    cams: &[PixelCamera],
     cfg: &SoftConfig,
     h: f64,
     tol: (f64, f64),
@@ -127,7 +114,7 @@ fn check_gradients(
 }
 
 /// Large triangles through the camera position (at z = 3): each crosses a near plane of 0.5.
-fn near_plane_triangles(rng: &mut Rng) -> (Vec<f64>, Vec<[u32; 3]>) {
+fn near_plane_triangles(rng: &mut SplitMix64) -> (Vec<f64>, Vec<[u32; 3]>) {
     let mut verts = Vec::new();
     let n = 12;
     for _ in 0..n {
@@ -140,13 +127,13 @@ fn near_plane_triangles(rng: &mut Rng) -> (Vec<f64>, Vec<[u32; 3]>) {
 }
 
 /// Three cameras at 32x32 around the random meshes.
-fn three_cameras() -> [SoftCamera; 3] {
+fn three_cameras() -> [PixelCamera; 3] {
     [look_at([0.0, 0.0, 3.0], 32), look_at([3.0, 0.5, 0.2], 32), look_at([0.1, 3.0, 0.0], 32)]
 }
 
 #[test]
 fn silhouette_gradients_match_central_differences() {
-    let mut rng = Rng(7);
+    let mut rng = SplitMix64::new(7);
     // Faces from sub-pixel to several pixels, some crossing the border (spread
     // reaches outside the 32 px image at distance 3) and the support radius.
     let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8, silhouette: Silhouette::SoftUnion };
@@ -156,7 +143,7 @@ fn silhouette_gradients_match_central_differences() {
 
 #[test]
 fn near_plane_clipping_gradients_match_central_differences() {
-    let mut rng = Rng(11);
+    let mut rng = SplitMix64::new(11);
     let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8, silhouette: Silhouette::SoftUnion };
     let (verts, faces) = near_plane_triangles(&mut rng);
     let cams = [look_at([0.0, 0.0, 3.0], 24)];
@@ -167,7 +154,7 @@ fn near_plane_clipping_gradients_match_central_differences() {
 
 #[test]
 fn barycentric_gradients_match_central_differences() {
-    let mut rng = Rng(3);
+    let mut rng = SplitMix64::new(3);
     let (verts, faces) = random_mesh(&mut rng, 2, 30, 0.8, 0.4);
     let cam = look_at([0.4, 0.3, 3.0], 32);
     let mesh = MeshBatch { vertices: &verts, batch: 2, faces: &faces };
@@ -207,7 +194,7 @@ fn one_triangle_values() {
     assert_eq!(at(0, 0), 0.0);
     // The bottom edge y = -1 projects to row cy + fy / 3; put a pixel centre on it.
     let row = cam.cy + cam.fy / 3.0;
-    let cam2 = SoftCamera { cy: cam.cy + (row.round() - row), ..cam };
+    let cam2 = PixelCamera { cy: cam.cy + (row.round() - row), ..cam };
     let s2 = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam2], &cfg).unwrap();
     let v = s2.silhouettes[row.round() as usize * 64 + 32];
     assert!((v - 0.5).abs() < 1e-6, "on the edge S = {v}");
@@ -221,7 +208,7 @@ fn one_triangle_values() {
 
 #[test]
 fn same_bits_for_any_thread_count() {
-    let mut rng = Rng(5);
+    let mut rng = SplitMix64::new(5);
     let (verts, faces) = random_mesh(&mut rng, 3, 200, 1.0, 0.2);
     let cams = [look_at([0.0, 0.0, 3.0], 64), look_at([3.0, 0.0, 0.0], 64)];
     for cfg in [SoftConfig::default(), SoftConfig::soft_union(1e-4, 1e-4)] {
@@ -296,7 +283,7 @@ fn bad_geometry_is_skipped_and_counted() {
 fn small_sigma_thresholded_equals_the_hard_raster() {
     // A random closed-ish cloud of triangles: at sigma -> 0, S >= 0.5 exactly
     // where a pixel centre lies in some face, which is what the z-buffer covers.
-    let mut rng = Rng(9);
+    let mut rng = SplitMix64::new(9);
     let (verts, faces) = random_mesh(&mut rng, 1, 300, 0.9, 0.15);
     let cam = look_at([0.3, 0.2, 3.0], 64);
     let cfg = SoftConfig { sigma: 1e-9, eps: 1e-4, near: 0.1, tile: 16, silhouette: Silhouette::SoftUnion };
@@ -320,7 +307,7 @@ fn kernels_use_the_pinhole_projection() {
         width: 48,
         height: 48,
     };
-    let soft_cam = SoftCamera::from_camera(&cam);
+    let soft_cam = PixelCamera::from_camera(&cam);
     let pin = cam.pinhole();
     let w2c = cam.world_to_camera();
     let cfg = SoftConfig::soft_union(1e-9, 1e-4);
@@ -366,7 +353,7 @@ fn antialiased_gradients_match_central_differences() {
     // crossing the image border; the value is piecewise smooth (it jumps only
     // where two adjustments meet at a corner pixel), so central differences
     // with a tiny step see the analytic derivative.
-    let mut rng = Rng(17);
+    let mut rng = SplitMix64::new(17);
     let cfg = SoftConfig { tile: 8, ..SoftConfig::default() };
     let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
     let (pairs, _) = check_gradients(
@@ -383,7 +370,7 @@ fn antialiased_gradients_match_central_differences() {
 
 #[test]
 fn antialiased_near_plane_gradients_match_central_differences() {
-    let mut rng = Rng(11);
+    let mut rng = SplitMix64::new(11);
     let cfg = SoftConfig { near: 0.5, tile: 8, ..SoftConfig::default() };
     let (verts, faces) = near_plane_triangles(&mut rng);
     let cams = [look_at([0.0, 0.0, 3.0], 24)];
@@ -431,7 +418,7 @@ fn antialiased_silhouettes_keep_the_size_that_the_union_loses() {
     // polygon's area is (n / 2) sin(2 pi / n) r^2.
     let (r, n) = (0.4 * cam.fx / 2.95, 200);
     let area_px = 0.5 * n as f64 * (std::f64::consts::TAU / n as f64).sin() * r * r;
-    let mut rng = Rng(23);
+    let mut rng = SplitMix64::new(23);
     let (mut aa, mut union) = (0.0, 0.0);
     let cases = 64;
     let mut spread = (f64::INFINITY, f64::NEG_INFINITY);

@@ -6,7 +6,7 @@ paper's sizes (configs/sd-paper.toml + configs/sr-paper.toml, batch 12,
 configs/sr-small.toml, batch 8, 32x32). Writes tests/bench/results/sd.md.
 
 The PyTorch peer, written here from the Rust sources (train/src/nets,
-train/src/tasks/sd.rs, train/src/losses), sizes read from the TOMLs:
+train/src/tasks/sd/, train/src/losses), sizes read from the TOMLs:
 
 * SD-Net: ResNet trunk in torchvision's layout (hand-written: torchvision is
   not in the bench venv; random weights) on (sketch, mask, zeros),

@@ -6,11 +6,13 @@
 
 use crate::backend::Backend;
 use crate::batch::TensorBatch;
-use crate::config::{DataConfig, LossConfig, ModelConfig};
 use crate::data::{Batches, EpochStream, HostBatch, Item, Sample, Split, StreamOptions};
+use crate::engine::config::DataConfig;
+use crate::losses::sr::SrLossConfig;
 use crate::losses::sr::{channel, sr_loss};
 use crate::nets::unet::{SrNet, SILHOUETTE, SKETCH};
 use crate::nets::vgg::Vgg16Features;
+use crate::tasks::sr::SrModelConfig;
 use anyhow::{anyhow, Result};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
@@ -22,7 +24,7 @@ use std::time::Instant;
 /// What to measure.
 #[derive(Debug, Clone)]
 pub struct BenchOptions {
-    pub model: ModelConfig,
+    pub model: SrModelConfig,
     pub batch: usize,
     pub steps: usize,
     pub perceptual_steps: usize,
@@ -112,7 +114,7 @@ pub fn run(o: &BenchOptions) -> Result<BenchResult> {
         let tb = TensorBatch::new(&hb, &ad);
         let out = model.forward(tb.normal.clone());
         let loss = if full {
-            sr_loss(out, &tb, &vgg, &LossConfig::default()).total
+            sr_loss(out, &tb, &vgg, &SrLossConfig::default()).total
         } else {
             (channel(&out, SKETCH) - tb.sketch.clone()).abs().mean()
                 + (channel(&out, SILHOUETTE) - tb.mask.clone()).abs().mean()
@@ -208,7 +210,7 @@ pub fn peak_rss_mib() -> Option<f64> {
 
 pub fn sd_run(
     cfg: &crate::tasks::sd::SdConfig,
-    sr: &ModelConfig,
+    sr: &SrModelConfig,
     batch: usize,
     steps: usize,
     backend: Backend,
@@ -220,7 +222,7 @@ pub fn sd_run(
     let r = cfg.model.resolution;
     let ctx = Context::new(cfg, &ad)?;
     let mut model = SdModel::new(cfg, &ad);
-    let srnet = SrNet::new(&ModelConfig { resolution: r, ..sr.clone() }, &ad).freeze();
+    let srnet = SrNet::new(&SrModelConfig { resolution: r, ..sr.clone() }, &ad).freeze();
     let vgg = Vgg16Features::random(&ad).freeze();
     let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
     let mut hb = synthetic(batch, r);

@@ -1,8 +1,8 @@
 //! Command line of `rdsr-train`.
 
 use crate::backend::Backend;
-use crate::config::{ModelConfig, SrConfig};
 use crate::engine::run::RunOptions;
+use crate::tasks::sr::{SrConfig, SrModelConfig};
 use anyhow::{anyhow, Result};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -190,7 +190,7 @@ pub struct RunArgs {
 
 impl RunArgs {
     /// Applies --epochs and --steps to the config's schedule.
-    pub fn schedule(&self, t: &mut crate::config::TrainConfig) {
+    pub fn schedule(&self, t: &mut crate::engine::config::TrainConfig) {
         if let Some(e) = self.epochs {
             t.epochs = e;
             t.steps = 0;
@@ -322,13 +322,13 @@ pub fn main_with(cli: Cli) -> Result<i32> {
         }
         Command::Sr(SrCommand { action: Some(action), .. }) => match action {
             SrAction::Predict { run, normal, out, silhouette, binary, backend } => {
-                crate::predict::predict(&run, &normal, &out, silhouette.as_deref(), binary, backend)?;
+                crate::tasks::sr::infer::predict(&run, &normal, &out, silhouette.as_deref(), binary, backend)?;
                 Ok(0)
             }
             SrAction::Bench { config, batch, steps, perceptual_steps, inference_runs, shards, backend } => {
                 let model = match config {
                     Some(c) => SrConfig::read(&c)?.model,
-                    None => ModelConfig::paper(),
+                    None => SrModelConfig::paper(),
                 };
                 let o = crate::bench::BenchOptions {
                     model,

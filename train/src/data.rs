@@ -17,11 +17,11 @@
 //! A corrupt shard or sample stops the stream with a [`ShardError`] naming
 //! the shard and the sample; with `skip_corrupt` it is skipped and counted.
 
-use crate::config::{DataConfig, MissingSketch};
-use crate::rng::SplitMix64;
+use crate::engine::config::{DataConfig, MissingSketch};
 use crossbeam_channel::{bounded, Receiver, Sender};
 use rdsr_formats::hash::sha256_hex;
 use rdsr_formats::meta::{Manifest, SampleMeta};
+use rdsr_formats::rng::SplitMix64;
 use rdsr_formats::shard::{read_shard_bytes, DecodedSample, RawSample, ShardError};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};

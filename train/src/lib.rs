@@ -1,16 +1,17 @@
-//! rdsr-train: the Burn trainer of rdsr (DESIGN.md section 6). Part 1:
-//! streaming the WebDataset shards of a split ([`data`]), SR-Net
-//! ([`nets::unet`]), its loss with the frozen VGG16 perceptual term ([`nets::vgg`],
-//! [`loss`], Eq. 1-4), validation metrics, checkpoints and the
-//! `rdsr-train sr` trainer ([`trainer`]); the differentiable renderer as
-//! Burn ops ([`render`], over [`hostop`]), the template sphere
-//! ([`template`]) and `rdsr-train fit` ([`fit`]).
+//! rdsr-train: the Burn trainer of rdsr (DESIGN.md section 6):
+//! streaming the WebDataset shards of a split ([`data`], [`batch`]), the
+//! networks ([`nets`]) and their losses ([`losses`], Eq. 1-14), one
+//! training loop for every network ([`engine`]: its config, checkpoints and
+//! run folder), the tasks in Burn's config / model / training / inference
+//! layout ([`tasks`]: SR-Net and the mesh generator), validation metrics
+//! ([`metrics`]), the differentiable renderer as Burn ops ([`render`], over
+//! [`hostop`]), the template sphere ([`template`]), `rdsr-train fit`
+//! ([`fit`]), the benchmarks ([`bench`]) and the plots ([`plot`]).
 
 pub mod backend;
 pub mod batch;
 pub mod bench;
 pub mod cli;
-pub mod config;
 pub mod data;
 pub mod engine;
 pub mod fit;
@@ -19,8 +20,6 @@ pub mod losses;
 pub mod metrics;
 pub mod nets;
 pub mod plot;
-pub mod predict;
 pub mod render;
-pub mod rng;
 pub mod tasks;
 pub mod template;

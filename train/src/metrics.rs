@@ -50,7 +50,7 @@ pub struct SplitMetrics {
 }
 
 /// Intersection over union of two binary masks (1 when both are empty): `rdsr-eval`'s.
-pub use rdsr_npr::measure::metrics::mask_iou as iou;
+pub use rdsr_formats::measure::metrics::mask_iou as iou;
 
 /// Pixels of `a` (`r x r`) that have a set pixel of `b` within 1 px
 /// (chessboard distance), and the number of set pixels of `a`.

@@ -10,7 +10,8 @@ use crate::hostop::{self, HostOp, HostTensor};
 use anyhow::{bail, Result};
 use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use rdsr_formats::Camera;
-use rdsr_npr::render::soft::{self, MeshBatch, Skipped, SoftCamera, SoftConfig, SoftState};
+use rdsr_npr::render::camera::PixelCamera;
+use rdsr_npr::render::soft::{self, MeshBatch, Skipped, SoftConfig, SoftState};
 use rdsr_npr::render::zbuffer;
 use std::sync::{Arc, Mutex};
 
@@ -28,16 +29,16 @@ pub struct FrontRender {
 pub struct Renderer {
     faces: Arc<Vec<[u32; 3]>>,
     corners: [Tensor<1, Int>; 3],
-    views: Arc<Vec<SoftCamera>>,
-    front: SoftCamera,
+    views: Arc<Vec<PixelCamera>>,
+    front: PixelCamera,
     cfg: SoftConfig,
     vertices: usize,
     skipped: Arc<Mutex<Skipped>>,
 }
 
 /// The soft renderer's camera for a camera of `formats`, mesh frame = world.
-pub fn soft_camera(cam: &Camera) -> SoftCamera {
-    SoftCamera::from_camera(cam)
+pub fn soft_camera(cam: &Camera) -> PixelCamera {
+    PixelCamera::from_camera(cam)
 }
 
 impl Renderer {
@@ -192,7 +193,7 @@ pub fn shade(
     bary: Tensor<2>,
     pixels: &PixelFaces,
     corners: &[Tensor<1, Int>; 3],
-    camera: &SoftCamera,
+    camera: &PixelCamera,
     (w, h): (usize, usize),
 ) -> FrontRender {
     let [b, nv, _] = verts.dims();
@@ -249,7 +250,7 @@ pub fn vertex_normals(verts: Tensor<3>, corners: &[Tensor<1, Int>; 3]) -> Tensor
 /// Soft silhouettes as a host op: vertices `[B, V, 3]` -> `[B, K, H, W]`.
 struct SilhouetteOp {
     faces: Arc<Vec<[u32; 3]>>,
-    cameras: Arc<Vec<SoftCamera>>,
+    cameras: Arc<Vec<PixelCamera>>,
     cfg: SoftConfig,
     skipped: Arc<Mutex<Skipped>>,
 }
@@ -286,7 +287,7 @@ impl HostOp for SilhouetteOp {
 /// Barycentrics of fixed faces as a host op: vertices `[B, V, 3]` -> `[B, H, W, 3]`.
 struct BaryOp {
     faces: Arc<Vec<[u32; 3]>>,
-    camera: SoftCamera,
+    camera: PixelCamera,
     face: Arc<Vec<u32>>,
 }
 

@@ -6,8 +6,8 @@ mod common;
 
 use burn::tensor::Device;
 use rdsr_train::batch::TensorBatch;
-use rdsr_train::config::{DataConfig, MissingSketch};
 use rdsr_train::data::{Batches, EpochStream, Split, StreamOptions};
+use rdsr_train::engine::config::{DataConfig, MissingSketch};
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::sync::atomic::Ordering;

@@ -6,8 +6,8 @@ mod common;
 
 use common::*;
 
-use rdsr_train::config::SrConfig;
 use rdsr_train::tasks::sr::train;
+use rdsr_train::tasks::sr::SrConfig;
 use std::path::Path;
 
 /// Overfitting 8 samples of the example data (the blob `lumpy`, level 0,

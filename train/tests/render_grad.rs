@@ -9,7 +9,8 @@
 
 use burn::tensor::{DType, Device, Tensor, TensorData};
 use rdsr_formats::frame::six_cameras;
-use rdsr_npr::render::soft::{self, MeshBatch, SoftCamera, SoftConfig};
+use rdsr_npr::render::camera::PixelCamera;
+use rdsr_npr::render::soft::{self, MeshBatch, SoftConfig};
 use rdsr_npr::render::zbuffer;
 use rdsr_train::render::{shade, PixelFaces, Renderer};
 use rdsr_train::template::Template;
@@ -37,7 +38,7 @@ fn corners(faces: &[[u32; 3]], device: &Device) -> [Tensor<1, burn::tensor::Int>
 #[test]
 fn shade_gradients_match_central_differences_in_f64() {
     let (v, faces, nv) = mesh();
-    let cam = SoftCamera::from_camera(&six_cameras(3.0, 50.0, 24, 24)[0]);
+    let cam = PixelCamera::from_camera(&six_cameras(3.0, 50.0, 24, 24)[0]);
     let frags = zbuffer::rasterize(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &cam, 0.1).unwrap();
     let bary =
         zbuffer::barycentrics(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &cam, &frags.face).unwrap();
@@ -117,7 +118,7 @@ fn host_ops_chain_exactly() {
         let wt = Tensor::<4>::from_data(TensorData::new(g.clone(), [2, 6, 32, 32]), &device);
         let grads = (sil * wt).sum().backward();
         let got: Vec<f32> = verts.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
-        let soft_cams: Vec<SoftCamera> = cams.iter().map(SoftCamera::from_camera).collect();
+        let soft_cams: Vec<PixelCamera> = cams.iter().map(PixelCamera::from_camera).collect();
         let state = soft::forward(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &soft_cams, &cfg).unwrap();
         let want = soft::backward(&state, &soft_cams, &cfg, &g).unwrap();
         let scale = want.iter().fold(0f32, |m, x| m.max(x.abs()));
@@ -125,7 +126,7 @@ fn host_ops_chain_exactly() {
         assert!(scale > 0.0 && err < 1e-5, "silhouette op gradient differs by {err:.2e} ({:?})", cfg.silhouette);
     }
     let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], SoftConfig::default(), &device).unwrap();
-    let soft_cams: Vec<SoftCamera> = cams.iter().map(SoftCamera::from_camera).collect();
+    let soft_cams: Vec<PixelCamera> = cams.iter().map(PixelCamera::from_camera).collect();
 
     // Front: autodiff of the whole render = direct part + bary_backward of the barycentric part.
     let verts = Tensor::<3>::from_data(TensorData::new(v.clone(), [2, nv, 3]), &device).require_grad();

@@ -7,8 +7,8 @@ mod common;
 
 use common::*;
 
-use rdsr_train::config::SrConfig;
 use rdsr_train::tasks::sr::train;
+use rdsr_train::tasks::sr::SrConfig;
 use std::path::PathBuf;
 
 #[test]

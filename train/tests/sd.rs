@@ -66,9 +66,10 @@ fn losses_reach_the_parameters_they_should() {
     let hb = first_batch(&shards, &cfg);
     let ad = Device::flex().autodiff();
     ad.seed(3);
-    let mut task = SdTask::new(cfg.clone(), Some(sr.clone()), dir.path().into());
-    let model: SdModel = task.init(&ad).unwrap();
-    let loss = task.loss(&model, &hb).unwrap();
+    let task = SdTask::new(cfg.clone(), Some(sr.clone()), dir.path().into());
+    let init = task.init(&ad).unwrap();
+    let (model, frozen): (SdModel, _) = (init.model, init.frozen);
+    let loss = task.loss(&model, &frozen, &hb).unwrap();
     let grads = loss.total.clone().backward();
     // Every trainable parameter of SD-Net, DM-Net and the confidence net.
     for (name, g) in [
@@ -87,30 +88,30 @@ fn losses_reach_the_parameters_they_should() {
         println!("{name}: {} parameters with a gradient, all non-zero", trainable.len());
     }
     // The frozen networks get none.
-    let (sr_net, vgg) = task.frozen_networks();
+    let (sr_net, vgg) = (frozen.sr.as_ref(), frozen.vgg.as_ref());
     for (name, g) in [("SR-Net", grads_of(sr_net.unwrap(), &grads)), ("VGG16", grads_of(vgg.unwrap(), &grads))] {
         assert!(g.iter().all(|(_, v)| v.is_none()), "{name} has a gradient");
     }
     // The confidence net learns only through Eq. 7 (conf_l2, term 2). A
     // backward consumes its graph (BatchNorm's running statistics too): a
     // fresh model (the same weights) and forward per backward.
-    let fresh = |task: &mut SdTask| {
+    let fresh = |task: &SdTask| {
         ad.seed(3);
-        task.init(&ad).unwrap()
+        task.init(&ad).unwrap().model
     };
-    let model = fresh(&mut task);
-    let loss = task.loss(&model, &hb).unwrap();
+    let model = fresh(&task);
+    let loss = task.loss(&model, &frozen, &hb).unwrap();
     let without_eq7 = loss.total.clone() - loss.terms[2].clone().unwrap();
     let g = without_eq7.backward();
     let conf = grads_of(model.conf.as_ref().unwrap(), &g);
     assert!(conf.iter().all(|(_, v)| v.is_none_or(|v| v == 0.0)), "the confidence net gets gradient besides Eq. 7");
-    let model = fresh(&mut task);
-    let loss = task.loss(&model, &hb).unwrap();
+    let model = fresh(&task);
+    let loss = task.loss(&model, &frozen, &hb).unwrap();
     let g7 = loss.terms[2].clone().unwrap().backward();
     assert!(grads_of(model.conf.as_ref().unwrap(), &g7).iter().any(|(_, v)| v.is_some_and(|v| v > 0.0)));
     // The sketch terms reach DM-Net (through the normal map).
-    let model = fresh(&mut task);
-    let loss = task.loss(&model, &hb).unwrap();
+    let model = fresh(&task);
+    let loss = task.loss(&model, &frozen, &hb).unwrap();
     let gs = loss.terms[4].clone().unwrap().backward();
     assert!(grads_of(&model.dm, &gs).iter().any(|(_, v)| v.is_some_and(|v| v > 0.0)), "Eq. 9 does not reach DM-Net");
 }
@@ -131,10 +132,10 @@ fn every_variant_has_its_terms() {
         cfg.loss.variant = v;
         let hb = first_batch(&shards, &cfg);
         let ad = Device::flex().autodiff();
-        let mut task = SdTask::new(cfg, Some(sr.clone()), dir.path().into());
-        let model = task.init(&ad).unwrap();
-        assert_eq!(model.conf.is_some(), v.uses_confidence());
-        let loss = task.loss(&model, &hb).unwrap();
+        let task = SdTask::new(cfg, Some(sr.clone()), dir.path().into());
+        let init = task.init(&ad).unwrap();
+        assert_eq!(init.model.conf.is_some(), v.uses_confidence());
+        let loss = task.loss(&init.model, &init.frozen, &hb).unwrap();
         let have: Vec<&str> = names.iter().zip(&loss.terms).filter(|(_, t)| t.is_some()).map(|(n, _)| *n).collect();
         let mut expect = vec!["loss"];
         expect.extend(want);
@@ -165,11 +166,11 @@ fn sr_net_of_another_resolution_is_refused() {
     let shards = synthetic_shards(dir.path(), &[("cat-a", "train", 2)], 128, true);
     let sr = tiny_sr_run(&shards, &dir.path().join("sr16"), 16);
     let ad = Device::flex().autodiff();
-    let mut task = SdTask::new(small_config(), Some(sr), dir.path().into());
-    let err = task.init(&ad).expect_err("refused").to_string();
+    let task = SdTask::new(small_config(), Some(sr), dir.path().into());
+    let err = task.init(&ad).err().expect("refused").to_string();
     assert!(err.contains("SR-Net was trained at 16x16") && err.contains("renders at 32x32"), "{err}");
     // The variants with SR-Net need one.
-    let mut task = SdTask::new(small_config(), None, dir.path().into());
+    let task = SdTask::new(small_config(), None, dir.path().into());
     assert!(task.init(&ad).err().unwrap().to_string().contains("--sr"));
 }
 

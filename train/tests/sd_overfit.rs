@@ -32,8 +32,8 @@ fn small_preset_overfits_four_example_samples() {
 
     // The template sphere's six-view IoU on these samples.
     let ad = burn::tensor::Device::flex().autodiff();
-    let mut probe = SdTask::new(cfg.clone(), Some(sr.clone()), dir.path().into());
-    rdsr_train::engine::Task::init(&mut probe, &ad).unwrap();
+    let probe = SdTask::new(cfg.clone(), Some(sr.clone()), dir.path().into());
+    let init = rdsr_train::engine::Task::init(&probe, &ad).unwrap();
     let split = rdsr_train::data::Split::open(&shards, "val").unwrap();
     let mut opts = rdsr_train::data::StreamOptions::new(&cfg.data, 32, 1, false);
     opts.shuffle = false;
@@ -41,14 +41,14 @@ fn small_preset_overfits_four_example_samples() {
         .next()
         .unwrap()
         .unwrap();
-    let ctx = probe.context();
+    let ctx = &init.frozen.ctx;
     let sphere: Vec<f32> = ctx.template.positions.iter().flatten().copied().collect();
     let hard = ctx.renderer.hard_silhouettes(&sphere.repeat(4), 4).unwrap();
     let rr = 32 * 32;
     let sphere_iou: f64 = (0..24)
         .map(|i| {
             let t: Vec<bool> = hb.silhouettes[i * rr..(i + 1) * rr].iter().map(|&x| x > 0.5).collect();
-            rdsr_npr::measure::metrics::mask_iou(&hard[i * rr..(i + 1) * rr], &t)
+            rdsr_formats::measure::metrics::mask_iou(&hard[i * rr..(i + 1) * rr], &t)
         })
         .sum::<f64>()
         / 24.0;

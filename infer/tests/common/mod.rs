@@ -72,7 +72,7 @@ pub fn as_bools(m: &GrayImage) -> Vec<bool> {
 }
 
 pub fn iou(a: &GrayImage, b: &GrayImage) -> f64 {
-    rdsr_infer::metrics::mask_iou(&as_bools(a), &as_bools(b))
+    rdsr_formats::measure::metrics::mask_iou(&as_bools(a), &as_bools(b))
 }
 
 /// Closed, edge-manifold, consistently oriented, `components` components of

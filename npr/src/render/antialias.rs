@@ -21,7 +21,8 @@
 //! the value is continuous; corners where two adjustments meet are not,
 //! as in the paper.
 
-use super::soft::{Image, Real};
+use super::soft::binning::Image;
+use super::soft::Real;
 use num_traits::Float;
 
 /// The widest gap between two faces' intervals, in pixels, that still joins
@@ -44,7 +45,7 @@ pub struct Crossing<T> {
 /// The antialiased silhouette of one binned image (`w * h`, row-major) and
 /// its crossings, in pixel-pair order (rows of horizontal pairs, then rows
 /// of vertical pairs).
-pub(super) fn image<T: Real>(img: &Image<T>, (w, h): (usize, usize), t: usize) -> (Vec<T>, Vec<Crossing<T>>) {
+pub(crate) fn image<T: Real>(img: &Image<T>, (w, h): (usize, usize), t: usize) -> (Vec<T>, Vec<Crossing<T>>) {
     let tx = w.div_ceil(t);
     let covered = coverage(img, (w, h), t);
     let mut value: Vec<T> = covered.iter().map(|&c| if c { T::one() } else { T::zero() }).collect();
@@ -170,7 +171,7 @@ fn run_end<T: Real>(
 
 /// The screen-space gradient of `sum(grad_out * S)` at every polygon's
 /// corners (pixels), for one image of the forward that gave `value`.
-pub(super) fn corner_gradients<T: Real>(
+pub(crate) fn corner_gradients<T: Real>(
     img: &Image<T>,
     crossings: &[Crossing<T>],
     value: &[T],

@@ -7,6 +7,7 @@
 
 pub mod antialias;
 pub mod bvh;
+pub mod camera;
 pub mod raster;
 pub mod raycast;
 pub mod soft;

@@ -3,9 +3,11 @@
 //! PyTorch reference, `tests/bench/soft_reference.py`, checks): a batch of
 //! perturbed icospheres seen by the fixed six cameras of the front frame.
 
-use super::soft::{self, MeshBatch, SoftCamera, SoftConfig};
+use super::camera::PixelCamera;
+use super::soft::{self, MeshBatch, SoftConfig};
 use super::zbuffer;
 use rdsr_formats::frame::six_cameras;
+use rdsr_formats::rng::SplitMix64;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -16,36 +18,24 @@ pub struct Workload {
     pub vertices: Vec<f64>,
     pub faces: Vec<[u32; 3]>,
     pub batch: usize,
-    pub cameras: Vec<SoftCamera>,
-}
-
-/// SplitMix64: a tiny fixed generator so workloads never change.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
+    pub cameras: Vec<PixelCamera>,
 }
 
 impl Workload {
     pub fn new(batch: usize, views: usize, subdiv: u32, res: u32, seed: u64) -> Self {
         let sphere = rdsr_data::icosphere::icosphere(subdiv);
-        let mut rng = Rng(seed);
+        // A fixed generator, so workloads never change.
+        let mut rng = SplitMix64::new(seed);
         let mut vertices = Vec::with_capacity(batch * sphere.positions.len() * 3);
         for _ in 0..batch {
-            let phase = [rng.uniform(), rng.uniform(), rng.uniform()].map(|v| v * std::f64::consts::TAU);
+            let phase = [rng.next_f64(), rng.next_f64(), rng.next_f64()].map(|v| v * std::f64::consts::TAU);
             for p in &sphere.positions {
                 let bump = (3.0 * p.x + phase[0]).sin() * (2.0 * p.y + phase[1]).cos() + (4.0 * p.z + phase[2]).sin();
                 let r = 0.6 * (1.0 + 0.08 * bump);
                 vertices.extend([p.x * r, p.y * r, p.z * r]);
             }
         }
-        let cameras = six_cameras(3.0, 50.0, res, res).iter().take(views).map(SoftCamera::from_camera).collect();
+        let cameras = six_cameras(3.0, 50.0, res, res).iter().take(views).map(PixelCamera::from_camera).collect();
         Self { vertices, faces: sphere.faces, batch, cameras }
     }
 
@@ -148,8 +138,8 @@ pub fn case(w: &Workload, cfg: &SoftConfig, seed: u64, outputs: bool) -> serde_j
     });
     if outputs {
         let state = soft::forward(mesh, &w.cameras, cfg).expect("workload is valid");
-        let mut rng = Rng(seed ^ 0x5EED);
-        let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| 2.0 * rng.uniform() - 1.0).collect();
+        let mut rng = SplitMix64::new(seed ^ 0x5EED);
+        let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| 2.0 * rng.next_f64() - 1.0).collect();
         let grad = soft::backward(&state, &w.cameras, cfg, &g).expect("workload is valid");
         out["grad_output"] = serde_json::json!(images(&g));
         out["silhouettes"] = serde_json::json!(images(&state.silhouettes));

@@ -10,7 +10,8 @@
 //! `lambda_i = a_i / sum(a)` (signed volumes with the eye: exact in 3D, so
 //! perspective-correct by construction).
 
-use super::soft::{Cam, MeshBatch, SoftCamera, SoftError};
+use super::camera::{Cam, PixelCamera};
+use super::soft::{KernelError, MeshBatch};
 use num_traits::Float;
 use rayon::prelude::*;
 
@@ -79,14 +80,14 @@ fn edge_on<T: Float>(p: &[[T; 3]; 3]) -> bool {
 /// inside test: the function [`bary_backward`] differentiates.
 pub fn barycentrics<T: Float + Send + Sync>(
     mesh: MeshBatch<'_, T>,
-    camera: &SoftCamera,
+    camera: &PixelCamera,
     face: &[u32],
-) -> Result<Vec<T>, SoftError> {
+) -> Result<Vec<T>, KernelError> {
     let nv = mesh.checked_vertex_count()?;
     let k = Cam::<T>::new(camera, 0)?;
     let (w, h) = (camera.width, camera.height);
     if face.len() != mesh.batch * w * h {
-        return Err(SoftError::GradShape { got: face.len(), expected: mesh.batch * w * h });
+        return Err(KernelError::GradShape { got: face.len(), expected: mesh.batch * w * h });
     }
     let per: Vec<Vec<T>> = (0..mesh.batch)
         .into_par_iter()
@@ -118,9 +119,9 @@ pub fn barycentrics<T: Float + Send + Sync>(
 /// hits nearer than `near` do not count. Ties go to the lower face index.
 pub fn rasterize<T: Float + Send + Sync>(
     mesh: MeshBatch<'_, T>,
-    camera: &SoftCamera,
+    camera: &PixelCamera,
     near: f64,
-) -> Result<Fragments<T>, SoftError> {
+) -> Result<Fragments<T>, KernelError> {
     let nv = mesh.checked_vertex_count()?;
     let k = Cam::<T>::new(camera, 0)?;
     let (w, h) = (camera.width, camera.height);
@@ -199,15 +200,15 @@ pub fn rasterize<T: Float + Send + Sync>(
 /// from [`rasterize`], held fixed) of [`barycentrics`].
 pub fn bary_backward<T: Float + Send + Sync>(
     mesh: MeshBatch<'_, T>,
-    camera: &SoftCamera,
+    camera: &PixelCamera,
     face: &[u32],
     grad_bary: &[T],
-) -> Result<Vec<T>, SoftError> {
+) -> Result<Vec<T>, KernelError> {
     let nv = mesh.checked_vertex_count()?;
     let k = Cam::<T>::new(camera, 0)?;
     let (w, h) = (camera.width, camera.height);
     if face.len() != mesh.batch * w * h || grad_bary.len() != face.len() * 3 {
-        return Err(SoftError::GradShape { got: grad_bary.len(), expected: mesh.batch * w * h * 3 });
+        return Err(KernelError::GradShape { got: grad_bary.len(), expected: mesh.batch * w * h * 3 });
     }
     let per: Vec<Vec<T>> = (0..mesh.batch)
         .into_par_iter()

@@ -7,14 +7,15 @@
 //! new task in `tasks/`; a new loss term is one more name in its list.
 
 pub mod checkpoint;
+pub mod config;
 pub mod report;
 pub mod run;
 
-use crate::config::{DataConfig, TrainConfig};
 use crate::data::{HostBatch, Split};
 use anyhow::Result;
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
+use config::{DataConfig, TrainConfig};
 use std::collections::BTreeMap;
 
 /// Named validation metrics of a split (absent = not defined for it, e.g.
@@ -33,22 +34,53 @@ impl Terms {
     }
 }
 
+/// What [`Task::init`] builds: the model to train and everything else the
+/// loss needs (frozen networks, the renderer), with what `run.json` records.
+pub struct Init<M, F> {
+    pub model: M,
+    /// The task's frozen helpers, passed back to [`Task::step`] and [`Task::validate`].
+    pub frozen: F,
+    /// Task-specific records for `run.json` (pretrained weights, frozen
+    /// networks, measured statistics).
+    pub provenance: serde_json::Value,
+    /// What the run should warn about (random weights, ...).
+    pub warnings: Vec<String>,
+}
+
+/// What the loop reads from every task's configuration file.
+pub trait RunConfig: serde::Serialize {
+    /// The optimiser and schedule (`[train]`).
+    fn train(&self) -> &TrainConfig;
+    /// The streaming pipeline (`[data]`).
+    fn data(&self) -> &DataConfig;
+    /// The side of the images the task streams (`model.resolution`).
+    fn resolution(&self) -> usize;
+}
+
 /// A network to train: its model, its frozen helpers, its loss and its
 /// validation. `Model` holds every trainable parameter (one optimiser).
 pub trait Task {
     type Model: Module + Clone;
+    /// The frozen networks and fixed tensors the loss needs, built with the model.
+    type Frozen;
     /// The whole configuration file, recorded (`run.json`, `config.toml`) and hashed.
-    type Config: serde::Serialize;
+    type Config: RunConfig;
 
     /// Short name for messages and the summary line (`sr`, `sd`).
     fn name(&self) -> &'static str;
     /// The plot title.
     fn title(&self) -> String;
-    fn train_config(&self) -> &TrainConfig;
-    fn data_config(&self) -> &DataConfig;
-    /// The side of the images the task streams.
-    fn resolution(&self) -> usize;
     fn config(&self) -> &Self::Config;
+    fn train_config(&self) -> &TrainConfig {
+        self.config().train()
+    }
+    fn data_config(&self) -> &DataConfig {
+        self.config().data()
+    }
+    /// The side of the images the task streams.
+    fn resolution(&self) -> usize {
+        self.config().resolution()
+    }
     /// The canonical JSON of the whole config (recorded and hashed).
     fn config_json(&self) -> serde_json::Value {
         serde_json::to_value(self.config()).expect("serialisable config")
@@ -66,18 +98,19 @@ pub trait Task {
     fn headline(&self) -> Vec<&'static str>;
     /// Checks the splits before training (adds warnings, or refuses).
     fn check_splits(&self, train: &Split, val: &Split, warnings: &mut Vec<String>) -> Result<()>;
-    /// The model on `device` (autodiff), with every frozen helper the task
+    /// The model on `device` (autodiff) and every frozen helper the task
     /// needs; the same calls give the same weights (seed the device first).
-    fn init(&mut self, device: &Device) -> Result<Self::Model>;
-    /// Task-specific records for `run.json` (pretrained weights, frozen
-    /// networks, measured statistics), known after [`Task::init`].
-    fn provenance(&self) -> serde_json::Value;
-    /// Warnings found by [`Task::init`] (random weights, ...).
-    fn warnings(&self) -> Vec<String>;
+    fn init(&self, device: &Device) -> Result<Init<Self::Model, Self::Frozen>>;
     /// The total loss of a batch (backward runs on it) and its terms.
-    fn step(&self, model: &Self::Model, batch: &HostBatch) -> Result<(Tensor<1>, Terms)>;
+    fn step(&self, model: &Self::Model, frozen: &Self::Frozen, batch: &HostBatch) -> Result<(Tensor<1>, Terms)>;
     /// Validation of (the validation copy of) `model` on `split`.
-    fn validate(&self, model: &Self::Model, split: &Split, skip_corrupt: bool) -> Result<Metrics>;
+    fn validate(
+        &self,
+        model: &Self::Model,
+        frozen: &Self::Frozen,
+        split: &Split,
+        skip_corrupt: bool,
+    ) -> Result<Metrics>;
 }
 
 /// A one-element tensor as a number.

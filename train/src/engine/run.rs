@@ -4,12 +4,13 @@
 //! resumes a stopped run bit for bit.
 
 use super::checkpoint::{self, TrainState};
+use super::config::TrainConfig;
 use super::report::{EpochRow, History, StepRow};
-use super::{Metrics, Task};
+use super::{Init, Metrics, Task};
 use crate::backend::Backend;
 use crate::data::{Batches, EpochStream, Split, StreamOptions};
 use anyhow::{anyhow, bail, Context, Result};
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};
 use rdsr_formats::hash::json_sha256;
@@ -170,238 +171,352 @@ fn fresh_state<T: Task>(task: &T) -> TrainState {
     }
 }
 
-/// Trains (or resumes) a run of `task`; see the module docs.
-pub fn train<T: Task>(mut task: T, o: &RunOptions) -> Result<RunSummary> {
-    let name = task.name();
-    let train_split = Split::open(&o.shards, "train").map_err(|e| anyhow!("{e}"))?.only_categories(&o.categories);
-    if train_split.shards.is_empty() {
-        bail!("{}: the manifest lists no train shards", o.shards.join("manifest.json").display());
-    }
-    let val_split = Split::open(&o.shards, "val").map_err(|e| anyhow!("{e}"))?.only_categories(&o.categories);
-    let mut warnings = Vec::new();
-    task.check_splits(&train_split, &val_split, &mut warnings)?;
-    if val_split.shards.is_empty() {
-        warnings.push("no val shards: no validation".to_string());
-    }
-
-    let device = o.backend.device();
-    let ad = device.clone().autodiff();
-    ad.seed(task.train_config().seed);
-    let mut model = task.init(&ad)?;
-    warnings.extend(task.warnings());
-    let tc = task.train_config().clone();
-    let mut optim =
-        AdamConfig::new().with_beta_1(tc.adam_beta1).with_beta_2(tc.adam_beta2).with_epsilon(tc.adam_epsilon).init();
-
-    // The run folder.
-    let (git_revision, git_dirty) = git_revision();
-    let config = task.config_json();
-    let info = RunInfo {
-        generator: rdsr_formats::meta::Generator::new("rdsr-train"),
-        task: name.into(),
-        config_sha256: json_sha256(&config),
-        config,
-        git_revision,
-        git_dirty,
-        shards: o.shards.display().to_string(),
-        manifest_sha256: train_split.manifest_sha256.clone(),
-        train_samples: train_split.samples(),
-        val_samples: val_split.samples(),
-        train_has_sketches: train_split.has_sketches,
-        val_has_sketches: val_split.has_sketches,
-        categories: o.categories.clone(),
-        provenance: task.provenance(),
-        backend: o.backend.name().into(),
-        warnings: warnings.clone(),
-    };
-    let info_path = o.out.join("run.json");
-    let mut state = match (o.resume, checkpoint::latest(&o.out)?) {
-        (false, Some(_)) => bail!(
-            "{} already holds a run (checkpoints/latest): pass --resume to continue it, or choose another --out",
-            o.out.display()
-        ),
-        (true, Some(dir)) => {
-            let old: RunInfo =
-                serde_json::from_slice(&std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?)
-                    .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
-            if old.task != info.task {
-                bail!("{}: the run is an `rdsr-train {}` run, not `{name}`", o.out.display(), old.task);
-            }
-            if old.config_sha256 != info.config_sha256 {
-                bail!(
-                    "{}: the run was trained with another config; resume it with the config in its config.toml",
-                    o.out.display()
-                );
-            }
-            if old.manifest_sha256 != info.manifest_sha256 {
-                bail!(
-                    "{}: the shards' manifest changed since the run started ({})",
-                    o.out.display(),
-                    o.shards.display()
-                );
-            }
-            model = checkpoint::load_model(&dir, model)?;
-            optim = checkpoint::load_optimizer(&dir, optim)?;
-            checkpoint::load_state(&dir)?
+/// Trains (or resumes) a run of `task`; see the module docs. The steps:
+/// open (or resume) the run folder, train epoch by epoch (each ends with
+/// its validation and its row of the history), finish.
+pub fn train<T: Task>(task: T, o: &RunOptions) -> Result<RunSummary> {
+    let mut s = Session::open(task, o)?;
+    while !s.done && s.state.epoch < s.epochs {
+        match s.train_epoch()? {
+            Some(epoch) => s.end_epoch(epoch)?,
+            None => break,
         }
-        (resume, None) => {
-            if resume {
-                eprintln!("rdsr-train {name}: no checkpoint in {}: starting a new run", o.out.display());
-            }
-            fresh_state(&task)
-        }
-    };
-    std::fs::create_dir_all(&o.out).with_context(|| format!("{}", o.out.display()))?;
-    if state.step == 0 {
-        write_json_atomic(&info_path, &info)?;
-        write_atomic(&o.out.join("config.toml"), task.config_toml()?.as_bytes())?;
     }
-    for w in &warnings {
-        eprintln!("warning: {w}");
+    s.finish()
+}
+
+/// A training session: the run folder opened, the model and optimiser at
+/// the newest checkpoint (or fresh), and the progress of this session.
+struct Session<'a, T: Task> {
+    task: T,
+    o: &'a RunOptions,
+    /// Taken only while Adam steps it (the optimiser consumes the model).
+    model: Option<T::Model>,
+    frozen: T::Frozen,
+    optim: ModuleOptimizer,
+    state: TrainState,
+    train_split: Split,
+    val_split: Split,
+    tc: TrainConfig,
+    opts: StreamOptions,
+    warnings: Vec<String>,
+    epochs: usize,
+    total_steps: usize,
+    pb: ProgressBar,
+    session: Instant,
+    seconds_before: f64,
+    session_steps: usize,
+    session_samples: usize,
+    /// The step and the epoch rows of the newest checkpoint: the last epoch's
+    /// row (with its validation) comes after a checkpoint taken at the last
+    /// step, and must be saved too, or a resumed finished run loses it.
+    last_checkpoint: Option<(usize, usize)>,
+    title: String,
+    headline: Vec<String>,
+    done: bool,
+    stopped: bool,
+}
+
+/// What one epoch's steps leave for its end.
+struct EpochSteps {
+    start: Instant,
+    train_secs: f64,
+    samples: usize,
+    stats: std::sync::Arc<crate::data::StreamStats>,
+}
+
+impl<'a, T: Task> Session<'a, T> {
+    /// Opens the splits, builds the task, and opens the run folder: a new
+    /// run writes `run.json` and `config.toml`; `--resume` checks that the
+    /// run is of the same task, config and shards and loads its checkpoint.
+    fn open(task: T, o: &'a RunOptions) -> Result<Self> {
+        let name = task.name();
+        let train_split = Split::open(&o.shards, "train").map_err(|e| anyhow!("{e}"))?.only_categories(&o.categories);
+        if train_split.shards.is_empty() {
+            bail!("{}: the manifest lists no train shards", o.shards.join("manifest.json").display());
+        }
+        let val_split = Split::open(&o.shards, "val").map_err(|e| anyhow!("{e}"))?.only_categories(&o.categories);
+        let mut warnings = Vec::new();
+        task.check_splits(&train_split, &val_split, &mut warnings)?;
+        if val_split.shards.is_empty() {
+            warnings.push("no val shards: no validation".to_string());
+        }
+
+        let device = o.backend.device();
+        let ad = device.clone().autodiff();
+        ad.seed(task.train_config().seed);
+        let Init { mut model, frozen, provenance, warnings: init_warnings } = task.init(&ad)?;
+        warnings.extend(init_warnings);
+        let tc = task.train_config().clone();
+        let mut optim = AdamConfig::new()
+            .with_beta_1(tc.adam_beta1)
+            .with_beta_2(tc.adam_beta2)
+            .with_epsilon(tc.adam_epsilon)
+            .init();
+
+        let (git_revision, git_dirty) = git_revision();
+        let config = task.config_json();
+        let info = RunInfo {
+            generator: rdsr_formats::meta::Generator::new("rdsr-train"),
+            task: name.into(),
+            config_sha256: json_sha256(&config),
+            config,
+            git_revision,
+            git_dirty,
+            shards: o.shards.display().to_string(),
+            manifest_sha256: train_split.manifest_sha256.clone(),
+            train_samples: train_split.samples(),
+            val_samples: val_split.samples(),
+            train_has_sketches: train_split.has_sketches,
+            val_has_sketches: val_split.has_sketches,
+            categories: o.categories.clone(),
+            provenance,
+            backend: o.backend.name().into(),
+            warnings: warnings.clone(),
+        };
+        let info_path = o.out.join("run.json");
+        let state = match (o.resume, checkpoint::latest(&o.out)?) {
+            (false, Some(_)) => bail!(
+                "{} already holds a run (checkpoints/latest): pass --resume to continue it, or choose another --out",
+                o.out.display()
+            ),
+            (true, Some(dir)) => {
+                let old: RunInfo = serde_json::from_slice(
+                    &std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?,
+                )
+                .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
+                check_resumable(&old, &info, o)?;
+                model = checkpoint::load_model(&dir, model)?;
+                optim = checkpoint::load_optimizer(&dir, optim)?;
+                checkpoint::load_state(&dir)?
+            }
+            (resume, None) => {
+                if resume {
+                    eprintln!("rdsr-train {name}: no checkpoint in {}: starting a new run", o.out.display());
+                }
+                fresh_state(&task)
+            }
+        };
+        std::fs::create_dir_all(&o.out).with_context(|| format!("{}", o.out.display()))?;
+        if state.step == 0 {
+            write_json_atomic(&info_path, &info)?;
+            write_atomic(&o.out.join("config.toml"), task.config_toml()?.as_bytes())?;
+        }
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
+
+        let opts = stream_options(&task, o.skip_corrupt);
+        let per_epoch = train_split.samples().div_ceil(tc.batch_size);
+        let (epochs, total_steps) =
+            if tc.steps > 0 { (usize::MAX, tc.steps) } else { (tc.epochs, tc.epochs * per_epoch) };
+        let pb = if o.progress { ProgressBar::new(total_steps as u64) } else { ProgressBar::hidden() };
+        if !o.progress {
+            pb.set_draw_target(ProgressDrawTarget::hidden());
+        }
+        pb.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} steps {elapsed_precise} eta {eta} {msg}")
+                .expect("valid template"),
+        );
+        pb.set_position(state.step as u64);
+        Ok(Self {
+            title: format!("{} ({})", task.title(), o.out.display()),
+            headline: task.headline().iter().map(|s| s.to_string()).collect(),
+            last_checkpoint: (state.step > 0).then_some((state.step, state.history.epochs.len())),
+            done: state.step >= total_steps,
+            seconds_before: state.seconds,
+            task,
+            o,
+            model: Some(model),
+            frozen,
+            optim,
+            state,
+            train_split,
+            val_split,
+            tc,
+            opts,
+            warnings,
+            epochs,
+            total_steps,
+            pb,
+            session: Instant::now(),
+            session_steps: 0,
+            session_samples: 0,
+            stopped: false,
+        })
     }
 
-    let r = task.resolution();
-    let batch = tc.batch_size;
-    let opts = stream_options(&task, o.skip_corrupt);
-    let per_epoch = train_split.samples().div_ceil(batch);
-    let (epochs, total_steps) = if tc.steps > 0 { (usize::MAX, tc.steps) } else { (tc.epochs, tc.epochs * per_epoch) };
-    let pb = if o.progress { ProgressBar::new(total_steps as u64) } else { ProgressBar::hidden() };
-    if !o.progress {
-        pb.set_draw_target(ProgressDrawTarget::hidden());
+    /// A line above the bar on a terminal; a plain line in a log (the bar is hidden there).
+    fn say(&self, line: String) {
+        if self.pb.is_hidden() {
+            eprintln!("{line}")
+        } else {
+            self.pb.println(line)
+        }
     }
-    pb.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} steps {elapsed_precise} eta {eta} {msg}")
-            .expect("valid template"),
-    );
-    pb.set_position(state.step as u64);
-    // Lines above the bar on a terminal; plain lines in a log (the bar is hidden there).
-    let say = |line: String| if pb.is_hidden() { eprintln!("{line}") } else { pb.println(line) };
-    let session = Instant::now();
-    let seconds_before = state.seconds;
-    let (mut session_steps, mut session_samples) = (0usize, 0usize);
-    // The step and the epoch rows of the newest checkpoint: the last epoch's
-    // row (with its validation) comes after a checkpoint taken at the last
-    // step, and must be saved too, or a resumed finished run loses it.
-    let mut last_checkpoint = (state.step > 0).then_some((state.step, state.history.epochs.len()));
-    let title = format!("{} ({})", task.title(), o.out.display());
-    let headline: Vec<String> = task.headline().iter().map(|s| s.to_string()).collect();
-    let mut done = state.step >= total_steps;
-    let mut stopped = false;
-    while !done && state.epoch < epochs {
-        let epoch_start = Instant::now();
-        let mut train_secs = 0.0;
-        let mut epoch_samples = 0usize;
-        let stream = EpochStream::start(&train_split, &opts, state.epoch as u64, state.next_seq);
-        let stats = stream.stats.clone();
+
+    fn model(&self) -> &T::Model {
+        self.model.as_ref().expect("the model is back after every step")
+    }
+
+    /// Saves a checkpoint of the current step.
+    fn checkpoint(&mut self) -> Result<()> {
+        checkpoint::save(&self.o.out, self.model(), &self.optim, &self.state, self.tc.keep_checkpoints)?;
+        self.last_checkpoint = Some((self.state.step, self.state.history.epochs.len()));
+        Ok(())
+    }
+
+    /// One optimiser step on a batch: the loss, backward, Adam at the
+    /// schedule's learning rate, and the step's record.
+    fn step(&mut self, hb: &crate::data::HostBatch) -> Result<f64> {
+        let (total, terms) = self.task.step(self.model(), &self.frozen, hb)?;
+        let loss = terms.total();
+        if !loss.is_finite() {
+            bail!("the loss is {loss} at step {} (lower train.learning_rate?)", self.state.step + 1);
+        }
+        let grads = GradientsParams::from_grads(total.backward(), self.model());
+        let lr = self.tc.lr_at(self.state.step, self.total_steps);
+        let model = self.model.take().expect("the model is back after every step");
+        self.model = Some(self.optim.step(lr, model, grads));
+        let st = &mut self.state;
+        st.step += 1;
+        st.next_seq = hb.last_seq + 1;
+        st.sums.add(&terms, hb.len());
+        st.history.steps.push(StepRow { step: st.step, epoch: st.epoch + 1, loss });
+        self.session_steps += 1;
+        self.session_samples += hb.len();
+        Ok(loss)
+    }
+
+    /// The steps of one epoch (or up to the last step, or to `stop_after`,
+    /// checkpointing on the way); `None` when the session stopped early.
+    fn train_epoch(&mut self) -> Result<Option<EpochSteps>> {
+        let start = Instant::now();
+        let stream = EpochStream::start(&self.train_split, &self.opts, self.state.epoch as u64, self.state.next_seq);
+        let mut e = EpochSteps { start, train_secs: 0.0, samples: 0, stats: stream.stats.clone() };
         let mut t0 = Instant::now();
-        for hb in Batches::new(stream, batch, r) {
+        for hb in Batches::new(stream, self.tc.batch_size, self.task.resolution()) {
             let hb = hb.map_err(|e| anyhow!("{e}"))?;
-            let (total, terms) = task.step(&model, &hb)?;
-            let loss = terms.total();
-            if !loss.is_finite() {
-                bail!("the loss is {loss} at step {} (lower train.learning_rate?)", state.step + 1);
-            }
-            let grads = GradientsParams::from_grads(total.backward(), &model);
-            model = optim.step(tc.lr_at(state.step, total_steps), model, grads);
-            state.step += 1;
-            state.next_seq = hb.last_seq + 1;
-            state.sums.add(&terms, hb.len());
-            state.history.steps.push(StepRow { step: state.step, epoch: state.epoch + 1, loss });
-            session_steps += 1;
-            session_samples += hb.len();
-            epoch_samples += hb.len();
-            let dt = t0.elapsed().as_secs_f64();
-            train_secs += dt;
+            let loss = self.step(&hb)?;
+            e.samples += hb.len();
+            e.train_secs += t0.elapsed().as_secs_f64();
             t0 = Instant::now();
-            pb.set_position(state.step as u64);
-            pb.set_message(format!(
+            self.pb.set_position(self.state.step as u64);
+            self.pb.set_message(format!(
                 "epoch {} loss {:.4} {:.1} samples/s",
-                state.epoch + 1,
+                self.state.epoch + 1,
                 loss,
-                epoch_samples as f64 / train_secs.max(1e-9)
+                e.samples as f64 / e.train_secs.max(1e-9)
             ));
-            done = state.step >= total_steps;
-            let stop_now = o.stop_after.is_some_and(|n| session_steps >= n) && !done;
-            let every = tc.checkpoint_every;
-            if (every > 0 && state.step % every == 0) || stop_now {
-                state.skipped = stats.skipped.load(Ordering::Relaxed);
-                state.seconds = seconds_before + session.elapsed().as_secs_f64();
-                checkpoint::save(&o.out, &model, &optim, &state, tc.keep_checkpoints)?;
-                last_checkpoint = Some((state.step, state.history.epochs.len()));
+            self.done = self.state.step >= self.total_steps;
+            let stop_now = self.o.stop_after.is_some_and(|n| self.session_steps >= n) && !self.done;
+            let every = self.tc.checkpoint_every;
+            if (every > 0 && self.state.step % every == 0) || stop_now {
+                self.state.skipped = e.stats.skipped.load(Ordering::Relaxed);
+                self.state.seconds = self.seconds_before + self.session.elapsed().as_secs_f64();
+                self.checkpoint()?;
             }
             if stop_now {
-                stopped = true;
+                self.stopped = true;
+                return Ok(None);
+            }
+            if self.done {
                 break;
             }
-            if done {
-                break;
-            }
         }
-        if stopped {
-            break;
+        Ok(Some(e))
+    }
+
+    /// The end of an epoch (or of the steps): the skipped samples, the
+    /// validation when due, the epoch's row and line, the history written.
+    fn end_epoch(&mut self, e: EpochSteps) -> Result<()> {
+        let skipped = self.state.skipped + e.stats.skipped.load(Ordering::Relaxed);
+        for why in e.stats.skip_reasons.lock().unwrap().iter() {
+            self.say(format!("skipped: {why}"));
         }
-        // The end of an epoch (or of the steps).
-        let skipped = state.skipped + stats.skipped.load(Ordering::Relaxed);
-        for why in stats.skip_reasons.lock().unwrap().iter() {
-            say(format!("skipped: {why}"));
-        }
-        let last = done || state.epoch + 1 >= epochs;
-        let every = tc.validate_every;
-        let val = if !val_split.shards.is_empty() && ((every > 0 && (state.epoch + 1) % every == 0) || last) {
-            Some(task.validate(&model, &val_split, o.skip_corrupt)?)
+        let last = self.done || self.state.epoch + 1 >= self.epochs;
+        let every = self.tc.validate_every;
+        let due = (every > 0 && (self.state.epoch + 1) % every == 0) || last;
+        let val = if !self.val_split.shards.is_empty() && due {
+            Some(self.task.validate(self.model(), &self.frozen, &self.val_split, self.o.skip_corrupt)?)
         } else {
             None
         };
         let row = EpochRow {
-            epoch: state.epoch + 1,
-            step: state.step,
-            train: state.sums.means(&state.history.terms),
+            epoch: self.state.epoch + 1,
+            step: self.state.step,
+            train: self.state.sums.means(&self.state.history.terms),
             val,
-            samples_per_s: epoch_samples as f64 / train_secs.max(1e-9),
-            seconds: epoch_start.elapsed().as_secs_f64(),
+            samples_per_s: e.samples as f64 / e.train_secs.max(1e-9),
+            seconds: e.start.elapsed().as_secs_f64(),
             skipped,
         };
-        if o.progress {
+        if self.o.progress {
             let mut line = format!("epoch {}: step {} train loss {:.4}", row.epoch, row.step, row.train["loss"]);
             if let Some(v) = &row.val {
                 line += &format!(", val loss {:.4}", v.get("loss").copied().unwrap_or(f64::NAN));
-                line += &headline_text(v, &headline);
+                line += &headline_text(v, &self.headline);
             }
             line += &format!(", {:.1} samples/s", row.samples_per_s);
             if skipped > 0 {
                 line += &format!(", {skipped} skipped");
             }
-            say(line);
+            self.say(line);
         }
-        state.history.epochs.push(row);
-        state.epoch += 1;
-        state.next_seq = 0;
-        state.sums = Default::default();
-        state.skipped = 0;
-        state.history.write(&o.out, &title)?;
+        let st = &mut self.state;
+        st.history.epochs.push(row);
+        st.epoch += 1;
+        st.next_seq = 0;
+        st.sums = Default::default();
+        st.skipped = 0;
+        st.history.write(&self.o.out, &self.title)?;
+        Ok(())
     }
-    state.seconds = seconds_before + session.elapsed().as_secs_f64();
-    if !stopped && last_checkpoint != Some((state.step, state.history.epochs.len())) && state.step > 0 {
-        checkpoint::save(&o.out, &model, &optim, &state, tc.keep_checkpoints)?;
+
+    /// The last checkpoint (unless the newest one holds everything), the
+    /// history, and `summary.json`.
+    fn finish(mut self) -> Result<RunSummary> {
+        self.state.seconds = self.seconds_before + self.session.elapsed().as_secs_f64();
+        let current = Some((self.state.step, self.state.history.epochs.len()));
+        if !self.stopped && self.last_checkpoint != current && self.state.step > 0 {
+            self.checkpoint()?;
+        }
+        self.state.history.write(&self.o.out, &self.title)?;
+        self.pb.finish_and_clear();
+        let h = &self.state.history;
+        let summary = RunSummary {
+            task: self.task.name().into(),
+            run: self.o.out.display().to_string(),
+            steps: self.state.step,
+            epochs: h.epochs.len(),
+            finished: !self.stopped,
+            seconds: self.state.seconds,
+            samples_per_s: self.session_samples as f64 / self.session.elapsed().as_secs_f64().max(1e-9),
+            first_train_loss: h.epochs.first().and_then(|r| r.train.get("loss").copied()),
+            last_train_loss: h.epochs.last().and_then(|r| r.train.get("loss").copied()),
+            first_val_loss: h.epochs.iter().find_map(|r| r.val.as_ref()?.get("loss").copied()),
+            last_val: h.epochs.iter().rev().find_map(|r| r.val.clone()),
+            headline: self.headline,
+            warnings: self.warnings,
+        };
+        write_json_atomic(&self.o.out.join("summary.json"), &summary)?;
+        Ok(summary)
     }
-    state.history.write(&o.out, &title)?;
-    pb.finish_and_clear();
-    let h = &state.history;
-    let summary = RunSummary {
-        task: name.into(),
-        run: o.out.display().to_string(),
-        steps: state.step,
-        epochs: h.epochs.len(),
-        finished: !stopped,
-        seconds: state.seconds,
-        samples_per_s: session_samples as f64 / session.elapsed().as_secs_f64().max(1e-9),
-        first_train_loss: h.epochs.first().and_then(|r| r.train.get("loss").copied()),
-        last_train_loss: h.epochs.last().and_then(|r| r.train.get("loss").copied()),
-        first_val_loss: h.epochs.iter().find_map(|r| r.val.as_ref()?.get("loss").copied()),
-        last_val: h.epochs.iter().rev().find_map(|r| r.val.clone()),
-        headline,
-        warnings,
-    };
-    write_json_atomic(&o.out.join("summary.json"), &summary)?;
-    Ok(summary)
+}
+
+/// Refuses to resume a run of another task, config or shards.
+fn check_resumable(old: &RunInfo, new: &RunInfo, o: &RunOptions) -> Result<()> {
+    if old.task != new.task {
+        bail!("{}: the run is an `rdsr-train {}` run, not `{}`", o.out.display(), old.task, new.task);
+    }
+    if old.config_sha256 != new.config_sha256 {
+        bail!(
+            "{}: the run was trained with another config; resume it with the config in its config.toml",
+            o.out.display()
+        );
+    }
+    if old.manifest_sha256 != new.manifest_sha256 {
+        bail!("{}: the shards' manifest changed since the run started ({})", o.out.display(), o.shards.display());
+    }
+    Ok(())
 }

@@ -12,11 +12,40 @@
 //! averaged over the samples that have one, and are 0 when none has.
 
 use crate::batch::TensorBatch;
-use crate::config::LossConfig;
 use crate::engine::scalar;
 use crate::nets::unet::{SILHOUETTE, SKETCH};
 use crate::nets::vgg::Vgg16Features;
 use burn::tensor::Tensor;
+
+/// Loss weights (Eq. 1-4) and the VGG16 weights of the perceptual term.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SrLossConfig {
+    #[serde(default = "one")]
+    pub sketch_weight: f64,
+    #[serde(default = "one")]
+    pub silhouette_weight: f64,
+    #[serde(default = "three")]
+    pub perceptual_weight: f64,
+    /// torchvision `vgg16` checkpoint (`.pth`) or safetensors with the same
+    /// keys (`features.<i>.weight|bias`); relative paths are relative to the
+    /// working directory. Empty: random frozen features (with a warning).
+    #[serde(default)]
+    pub vgg_weights: String,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn three() -> f64 {
+    3.0
+}
+
+impl Default for SrLossConfig {
+    fn default() -> Self {
+        Self { sketch_weight: 1.0, silhouette_weight: 1.0, perceptual_weight: 3.0, vgg_weights: String::new() }
+    }
+}
 
 /// The loss and its terms for one batch.
 #[derive(Debug, Clone)]
@@ -72,7 +101,7 @@ pub fn perceptual(vgg: &Vgg16Features, pred: Tensor<4>, target: Tensor<4>) -> Te
 }
 
 /// Eq. 1-4 for a batch of SR-Net outputs `[B, 2, H, W]` (after the sigmoid).
-pub fn sr_loss(out: Tensor<4>, batch: &TensorBatch, vgg: &Vgg16Features, w: &LossConfig) -> Loss {
+pub fn sr_loss(out: Tensor<4>, batch: &TensorBatch, vgg: &Vgg16Features, w: &SrLossConfig) -> Loss {
     let silhouette = (channel(&out, SILHOUETTE) - batch.mask.clone()).abs().mean();
     let mut total = silhouette.clone().mul_scalar(w.silhouette_weight);
     let (mut sketch, mut perc) = (None, None);
@@ -127,7 +156,7 @@ mod tests {
     fn terms_and_masking() {
         let device = Device::flex();
         let vgg = Vgg16Features::random(&device);
-        let w = LossConfig::default();
+        let w = SrLossConfig::default();
         let r = 16;
         // Prediction 0.5 everywhere: every L1 is 0.5 against binary targets.
         let out = Tensor::<4>::ones([3, 2, r, r], &device).mul_scalar(0.5);
@@ -157,7 +186,7 @@ mod tests {
         let b = batch(&[true, true], 16);
         let tb = TensorBatch::new(&b, &device);
         let out = Tensor::cat(vec![tb.sketch.clone(), tb.mask.clone()], 1);
-        let v = sr_loss(out, &tb, &vgg, &LossConfig::default()).values();
+        let v = sr_loss(out, &tb, &vgg, &SrLossConfig::default()).values();
         assert!(v.total.abs() < 1e-9, "{v:?}");
     }
 }

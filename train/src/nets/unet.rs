@@ -12,7 +12,7 @@
 //! With the paper's widths (encoder 64 128 256 512 512, decoder 256 128 64
 //! 64) this is the common bilinear U-Net of 17.3 M parameters.
 
-use crate::config::ModelConfig;
+use crate::tasks::sr::SrModelConfig;
 use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
@@ -145,8 +145,8 @@ pub struct UNet {
 impl UNet {
     /// A freshly initialised SR-Net (3 -> 2; Kaiming-uniform convs, as
     /// PyTorch); seed the device first for reproducible weights.
-    pub fn new(cfg: &ModelConfig, device: &Device) -> Self {
-        Self::with_channels(&cfg.unet(), 3, 2, device)
+    pub fn new(cfg: &SrModelConfig, device: &Device) -> Self {
+        Self::with_channels(&cfg.unet, 3, 2, device)
     }
 
     /// A freshly initialised U-Net from `cin` to `cout` channels.
@@ -193,12 +193,14 @@ mod tests {
     use super::*;
     use burn::tensor::TensorData;
 
-    fn small() -> ModelConfig {
-        ModelConfig {
+    fn small() -> SrModelConfig {
+        SrModelConfig {
             resolution: 32,
-            encoder_widths: vec![4, 6, 8, 10, 10],
-            decoder_widths: vec![8, 6, 4, 4],
-            batch_norm_momentum: 0.1,
+            unet: UNetConfig {
+                encoder_widths: vec![4, 6, 8, 10, 10],
+                decoder_widths: vec![8, 6, 4, 4],
+                batch_norm_momentum: 0.1,
+            },
         }
     }
 
@@ -257,7 +259,7 @@ mod tests {
     #[test]
     fn paper_widths_have_the_usual_parameter_count() {
         let device = Device::flex();
-        let net = SrNet::new(&ModelConfig::paper(), &device);
+        let net = SrNet::new(&SrModelConfig::paper(), &device);
         // The bilinear U-Net without conv biases before BatchNorm.
         let n = net.num_params();
         assert!((17_200_000..17_300_000).contains(&n), "{n}");

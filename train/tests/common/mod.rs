@@ -13,10 +13,13 @@ use rdsr_formats::meta::{
 };
 use rdsr_formats::png::{encode_l16, encode_l8, encode_rgb8};
 use rdsr_formats::shard::{read_shard, ShardWriter};
-use rdsr_train::config::{DataConfig, LossConfig, ModelConfig, SrConfig, TrainConfig};
+use rdsr_train::engine::config::{DataConfig, TrainConfig};
 use rdsr_train::engine::run::RunOptions;
+use rdsr_train::losses::sr::SrLossConfig;
 use rdsr_train::nets::unet::SrNet;
+use rdsr_train::nets::unet::UNetConfig;
 use rdsr_train::tasks::sr::TrainOptions;
+use rdsr_train::tasks::sr::{SrConfig, SrModelConfig};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -196,13 +199,15 @@ pub fn repack(rendered: &Path, keys: &[String], root: &Path) -> PathBuf {
 /// A tiny SR-Net that trains in a second: the checkpoint and resume tests.
 pub fn tiny_config(resolution: usize, steps: usize) -> SrConfig {
     SrConfig {
-        model: ModelConfig {
+        model: SrModelConfig {
             resolution,
-            encoder_widths: vec![4, 8, 8, 8, 8],
-            decoder_widths: vec![8, 8, 4, 4],
-            batch_norm_momentum: 0.1,
+            unet: UNetConfig {
+                encoder_widths: vec![4, 8, 8, 8, 8],
+                decoder_widths: vec![8, 8, 4, 4],
+                batch_norm_momentum: 0.1,
+            },
         },
-        loss: LossConfig::default(),
+        loss: SrLossConfig::default(),
         train: TrainConfig {
             batch_size: 4,
             steps,

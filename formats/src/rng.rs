@@ -1,5 +1,7 @@
-//! A small seeded generator (SplitMix64) for the data order: stable across
-//! platforms, crate versions and thread counts, so a seed names one order.
+//! A small seeded generator (SplitMix64) for everything the project draws
+//! at random (the data order, the metrics' surface samples, benchmark
+//! workloads, fuzzing): stable across platforms, crate versions and thread
+//! counts, so a seed names one sequence.
 
 /// SplitMix64 (Steele, Lea, Flood 2014).
 #[derive(Debug, Clone)]
@@ -24,6 +26,16 @@ impl SplitMix64 {
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1) (the top 53 bits).
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [a, b).
+    pub fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next_f64()
     }
 
     /// Uniform in `0..n` (`n > 0`), by rejection so that it is unbiased.

@@ -5,11 +5,11 @@
 //! but no nearest-point query, so the descent (depth first, nearer child
 //! first, pruned by box distance) is ours.
 
+use crate::Mesh;
 use glam::{DVec3, Vec3A};
 use obvhs::bvh2::Bvh2;
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
-use rdsr_formats::Mesh;
 
 /// The closest point of a mesh to a query point.
 #[derive(Debug, Clone, Copy, PartialEq)]

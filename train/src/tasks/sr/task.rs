@@ -1,12 +1,12 @@
-//! `rdsr-train sr`: SR-Net (a normal map to a sketch and a silhouette) with
-//! the loss of Eq. 1-4 and its frozen VGG16, as a [`Task`] of the engine.
+//! SR-Net's training: the loss of Eq. 1-4 with its frozen VGG16, as a
+//! [`Task`] of the engine, and its validation.
 
-use crate::backend::Backend;
+use super::config::SrConfig;
 use crate::batch::TensorBatch;
-use crate::config::{DataConfig, MissingSketch, SrConfig, TrainConfig};
 use crate::data::{Batches, EpochStream, HostBatch, Split};
+use crate::engine::config::MissingSketch;
 use crate::engine::run::{self, validation_options, RunOptions, RunSummary};
-use crate::engine::{checkpoint, materialize, Metrics, Task, Terms};
+use crate::engine::{materialize, Init, Metrics, Task, Terms};
 use crate::losses::sr::sr_loss;
 use crate::metrics::{Accumulator, SR_METRICS};
 use crate::nets::unet::SrNet;
@@ -15,7 +15,6 @@ use crate::nets::weights::WeightsProvenance;
 use anyhow::{anyhow, bail, Result};
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
-use std::path::Path;
 
 /// What `rdsr-train sr` was asked to do.
 #[derive(Debug, Clone)]
@@ -24,19 +23,14 @@ pub struct TrainOptions {
     pub run: RunOptions,
 }
 
-/// SR-Net's task: the config and, after `init`, the frozen VGG16.
+/// SR-Net's task: its config (the frozen VGG16 comes from [`Task::init`]).
 pub struct SrTask {
     pub config: SrConfig,
-    vgg: Option<(Vgg16Features, WeightsProvenance)>,
 }
 
 impl SrTask {
     pub fn new(config: SrConfig) -> Self {
-        Self { config, vgg: None }
-    }
-
-    fn vgg(&self) -> &Vgg16Features {
-        &self.vgg.as_ref().expect("SrTask::init ran").0
+        Self { config }
     }
 }
 
@@ -61,7 +55,7 @@ pub fn validate(
     cfg: &SrConfig,
     skip_corrupt: bool,
 ) -> Result<Metrics> {
-    let task = SrTask { config: cfg.clone(), vgg: None };
+    let task = SrTask::new(cfg.clone());
     let m = model.valid();
     let vgg = vgg.valid();
     let device = m.head.weight.device();
@@ -82,6 +76,7 @@ pub fn validate(
 
 impl Task for SrTask {
     type Model = SrNet;
+    type Frozen = Vgg16Features;
     type Config = SrConfig;
 
     fn name(&self) -> &'static str {
@@ -90,15 +85,6 @@ impl Task for SrTask {
     fn title(&self) -> String {
         let r = self.config.model.resolution;
         format!("SR-Net {r}x{r}")
-    }
-    fn train_config(&self) -> &TrainConfig {
-        &self.config.train
-    }
-    fn data_config(&self) -> &DataConfig {
-        &self.config.data
-    }
-    fn resolution(&self) -> usize {
-        self.config.model.resolution
     }
     fn config(&self) -> &Self::Config {
         &self.config
@@ -127,21 +113,19 @@ impl Task for SrTask {
         }
         Ok(())
     }
-    fn init(&mut self, device: &Device) -> Result<SrNet> {
+    fn init(&self, device: &Device) -> Result<Init<SrNet, Vgg16Features>> {
         let (model, vgg, prov) = build(&self.config, device)?;
-        self.vgg = Some((vgg, prov));
-        Ok(model)
+        Ok(Init {
+            model,
+            frozen: vgg,
+            provenance: serde_json::json!({ "vgg": &prov }),
+            warnings: prov.warning.clone().into_iter().collect(),
+        })
     }
-    fn provenance(&self) -> serde_json::Value {
-        serde_json::json!({ "vgg": self.vgg.as_ref().map(|v| &v.1) })
-    }
-    fn warnings(&self) -> Vec<String> {
-        self.vgg.as_ref().and_then(|v| v.1.warning.clone()).into_iter().collect()
-    }
-    fn step(&self, model: &SrNet, hb: &HostBatch) -> Result<(Tensor<1>, Terms)> {
+    fn step(&self, model: &SrNet, vgg: &Vgg16Features, hb: &HostBatch) -> Result<(Tensor<1>, Terms)> {
         let tb = TensorBatch::new(hb, &model.head.weight.device());
         let out = model.forward(tb.normal.clone());
-        let loss = sr_loss(out, &tb, self.vgg(), &self.config.loss);
+        let loss = sr_loss(out, &tb, vgg, &self.config.loss);
         let v = loss.values();
         let (n, s) = (hb.len(), tb.sketches);
         let terms = Terms(vec![
@@ -152,8 +136,8 @@ impl Task for SrTask {
         ]);
         Ok((loss.total, terms))
     }
-    fn validate(&self, model: &SrNet, split: &Split, skip_corrupt: bool) -> Result<Metrics> {
-        validate(model, self.vgg(), split, &self.config, skip_corrupt)
+    fn validate(&self, model: &SrNet, vgg: &Vgg16Features, split: &Split, skip_corrupt: bool) -> Result<Metrics> {
+        validate(model, vgg, split, &self.config, skip_corrupt)
     }
 }
 
@@ -161,23 +145,4 @@ impl Task for SrTask {
 pub fn train(o: &TrainOptions) -> Result<RunSummary> {
     o.config.validate().map_err(|e| anyhow!("config: {e}"))?;
     run::train(SrTask::new(o.config.clone()), &o.run)
-}
-
-/// Loads the newest checkpoint of an SR-Net run on `device`.
-pub fn load_run_on(run: &Path, device: &Device) -> Result<(SrConfig, SrNet)> {
-    let path = run.join("config.toml");
-    if !path.exists() {
-        bail!("{}: not an `rdsr-train sr` run folder (no config.toml)", run.display());
-    }
-    let cfg = SrConfig::read(&path)?;
-    let dir =
-        checkpoint::latest(run)?.ok_or_else(|| anyhow!("{}: no checkpoint (checkpoints/latest)", run.display()))?;
-    device.seed(cfg.train.seed);
-    let model = checkpoint::load_model(&dir, SrNet::new(&cfg.model, device))?;
-    Ok((cfg, model))
-}
-
-/// Loads the newest checkpoint of a run for inference (on a plain device).
-pub fn load_run(run: &Path, backend: Backend) -> Result<(SrConfig, SrNet)> {
-    load_run_on(run, &backend.device())
 }

@@ -27,8 +27,9 @@
 //!   difference; reported with the IoU of the two masks.
 
 use super::closest::ClosestPoints;
+pub use crate::rng::SplitMix64;
+use crate::Mesh;
 use glam::DVec3;
-use rdsr_formats::Mesh;
 use serde::Serialize;
 
 /// Settings of [`compare_meshes`].
@@ -105,26 +106,6 @@ pub struct MeshMetrics {
 pub struct Matches {
     pub pred_to_gt: Vec<Match>,
     pub gt_to_pred: Vec<Match>,
-}
-
-/// A small seeded generator (SplitMix64), so samples do not depend on a crate's version.
-pub struct SplitMix64(u64);
-
-impl SplitMix64 {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 /// The shading normal at barycentric `bary` of face `f`.

@@ -1,15 +1,20 @@
-//! `rdsr-train sr predict`: a sketch (and optionally the silhouette) from
-//! any normal map with a trained run's newest checkpoint. The normal map
-//! (RGB, `(n + 1) / 2` as in the shards, background black) is brought to
-//! the model's resolution (area average for an integer factor, else a
-//! triangle filter); the outputs are L8 PNGs at that resolution, 255 = line
-//! (or object), the sigmoid probability scaled to 0..255, or thresholded at
-//! 0.5 with `binary`.
+//! SR-Net at inference: a trained run's newest checkpoint loaded (for the
+//! mesh generator's frozen SR-Net, or on its own), and `rdsr-train sr
+//! predict`: a sketch (and optionally the silhouette) from any normal map.
+//! The normal map (RGB, `(n + 1) / 2` as in the shards, background black)
+//! is brought to the model's resolution (area average for an integer
+//! factor, else a triangle filter); the outputs are L8 PNGs at that
+//! resolution, 255 = line (or object), the sigmoid probability scaled to
+//! 0..255, or thresholded at 0.5 with `binary`.
 
+use super::config::SrConfig;
 use crate::backend::Backend;
+use crate::engine::checkpoint;
+use crate::nets::unet::SrNet;
 use crate::nets::unet::{SILHOUETTE, SKETCH};
-use crate::tasks::sr::load_run;
+use anyhow::bail;
 use anyhow::{anyhow, Result};
+use burn::tensor::Device;
 use burn::tensor::{Tensor, TensorData};
 use rdsr_formats::atomic::write_atomic;
 use rdsr_formats::png::encode_l8;
@@ -81,4 +86,23 @@ pub fn predict(
         write_atomic(s, &encode_l8(&to_l8(&v[SILHOUETTE * rr..(SILHOUETTE + 1) * rr], binary), r as u32, r as u32))?;
     }
     Ok(())
+}
+
+/// Loads the newest checkpoint of an SR-Net run on `device`.
+pub fn load_run_on(run: &Path, device: &Device) -> Result<(SrConfig, SrNet)> {
+    let path = run.join("config.toml");
+    if !path.exists() {
+        bail!("{}: not an `rdsr-train sr` run folder (no config.toml)", run.display());
+    }
+    let cfg = SrConfig::read(&path)?;
+    let dir =
+        checkpoint::latest(run)?.ok_or_else(|| anyhow!("{}: no checkpoint (checkpoints/latest)", run.display()))?;
+    device.seed(cfg.train.seed);
+    let model = checkpoint::load_model(&dir, SrNet::new(&cfg.model, device))?;
+    Ok((cfg, model))
+}
+
+/// Loads the newest checkpoint of a run for inference (on a plain device).
+pub fn load_run(run: &Path, backend: Backend) -> Result<(SrConfig, SrNet)> {
+    load_run_on(run, &backend.device())
 }

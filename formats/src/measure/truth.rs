@@ -2,11 +2,11 @@
 //! meshes (checked against the SHA-256 their shards recorded), placed in a
 //! sample's front frame.
 
+use crate::frame::FrontFrame;
+use crate::meta::SampleMeta;
+use crate::Mesh;
 use anyhow::{bail, Result};
 use rayon::prelude::*;
-use rdsr_formats::frame::FrontFrame;
-use rdsr_formats::meta::SampleMeta;
-use rdsr_formats::Mesh;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -32,14 +32,14 @@ pub fn load_level_meshes(root: &Path, wanted: &BTreeMap<String, String>) -> Leve
                         format!("{}: {e}", path.display())
                     }
                 })?;
-                let got = rdsr_formats::hash::sha256_hex(&bytes);
+                let got = crate::hash::sha256_hex(&bytes);
                 if &got != sha {
                     return Err(format!(
                         "ground-truth level mesh {} has SHA-256 {got}, not the {sha} the shard was rendered from (re-run the render stage)",
                         path.display()
                     ));
                 }
-                rdsr_formats::io::parse_mesh(&bytes, &path.display().to_string()).map_err(|e| e.to_string())
+                crate::io::parse_mesh(&bytes, &path.display().to_string()).map_err(|e| e.to_string())
             })();
             (rel.clone(), r)
         })

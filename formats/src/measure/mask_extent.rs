@@ -36,7 +36,7 @@ pub fn median(values: &mut [f64]) -> Option<f64> {
 /// sample count.
 pub fn shards_median_extent(shards_dir: &Path, split: Option<&str>) -> anyhow::Result<(f64, usize)> {
     let mut extents = Vec::new();
-    rdsr_formats::shard::for_each_sample(shards_dir, split, true, |s| {
+    crate::shard::for_each_sample(shards_dir, split, true, |s| {
         if let Some(e) = mask_extent(&s.mask, s.width as usize) {
             extents.push(e as f64);
         }

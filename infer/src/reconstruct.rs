@@ -1,0 +1,130 @@
+//! The one sketch-to-mesh path of `rdsr-infer` and `rdsr-eval`: a
+//! [`Method`] names how a drawing becomes a mesh, [`Method::load`] gives
+//! its [`Reconstruct`] (the Poisson inflation, the template sphere or a
+//! trained model), and every reconstruction comes back as a
+//! [`Prediction`]. Refinement and the server hang off the same trait.
+
+use crate::inflate::{inflate, InflateConfig};
+use crate::learned::Learned;
+use crate::sketch_input::Prepared;
+use anyhow::{bail, Result};
+use glam::DVec3;
+use rdsr_formats::Mesh;
+use std::path::Path;
+
+/// How a sketch becomes a mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// SD-Net + DM-Net from an `rdsr-train sd` run folder or a shipped model (--model).
+    Sdnet,
+    /// Poisson inflation of the silhouette; needs no model.
+    Inflate,
+    /// The template: an icosphere of radius 0.5 (level 4, 2562 vertices), whatever the input.
+    Sphere,
+}
+
+impl Method {
+    /// The name of the method on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Sdnet => "sdnet",
+            Method::Inflate => "inflate",
+            Method::Sphere => "sphere",
+        }
+    }
+
+    /// One line on what the method does (the evaluation report's).
+    pub fn describe(self) -> &'static str {
+        match self {
+            Method::Sdnet => "SD-Net + DM-Net",
+            Method::Inflate => "Poisson inflation of the sample's mask (no model)",
+            Method::Sphere => "the template icosphere, radius 0.5, level 4 (2562 vertices), for every sample",
+        }
+    }
+
+    /// The reconstructor of this method: `model` (a run folder) is loaded
+    /// for `sdnet`; `sdnet` without a model, and a model with another
+    /// method, are refused. `inflation` configures `inflate`.
+    pub fn load(self, model: Option<&Path>, inflation: InflateConfig) -> Result<Box<dyn Reconstruct>> {
+        Ok(match (self, model) {
+            (Method::Sdnet, Some(m)) => Box::new(Learned::load(m)?),
+            (Method::Sdnet, None) => bail!("--method sdnet needs --model <an rdsr-train sd run folder>"),
+            (_, Some(_)) => bail!("--model is only used with --method sdnet"),
+            (Method::Inflate, None) => Box::new(Inflation(inflation)),
+            (Method::Sphere, None) => Box::new(Sphere),
+        })
+    }
+}
+
+/// A reconstruction: the mesh in the front camera's frame (DESIGN.md
+/// section 6), its unit vertex normals, and the silhouette regions it was
+/// made from.
+pub struct Prediction {
+    pub mesh: Mesh,
+    pub normals: Vec<DVec3>,
+    pub regions: usize,
+}
+
+/// A way to turn a prepared drawing into a mesh. Implementations are
+/// shared by evaluation threads.
+pub trait Reconstruct: Send + Sync {
+    /// The method it implements.
+    fn method(&self) -> Method;
+    /// The mesh of `input` (its sketch and silhouette, 128x128).
+    fn reconstruct(&self, input: &Prepared) -> Result<Prediction>;
+    /// Whether it reads the sketch (else only the silhouette).
+    fn needs_sketch(&self) -> bool {
+        false
+    }
+    /// The object extent (pixels at 128x128) the drawings should be scaled
+    /// to, when the method knows it (a model's training masks).
+    fn target_extent(&self) -> Option<f64> {
+        None
+    }
+    /// SR-Net's sketch (`r x r` in [0, 1], with `r`) of a mesh's front
+    /// normal map, or why there is none.
+    fn sketch_of(&self, _mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
+        Err("needs a trained model: --method sdnet --model RUN".to_string())
+    }
+}
+
+/// Poisson inflation of the silhouette ([`crate::inflate`]).
+pub struct Inflation(pub InflateConfig);
+
+impl Reconstruct for Inflation {
+    fn method(&self) -> Method {
+        Method::Inflate
+    }
+    fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
+        let i = inflate(&input.mask, &self.0)?;
+        Ok(Prediction { mesh: i.mesh, normals: i.normals, regions: i.regions })
+    }
+}
+
+/// Radius of the sphere baseline (SD-Net's template).
+pub const SPHERE_RADIUS: f64 = 0.5;
+/// Subdivision level of the sphere baseline.
+pub const SPHERE_LEVEL: u32 = 4;
+
+/// The sphere baseline's mesh and vertex normals.
+pub fn sphere_mesh() -> (Mesh, Vec<DVec3>) {
+    let mut m = rdsr_data::icosphere::icosphere(SPHERE_LEVEL);
+    let normals = m.positions.iter().map(|p| p.normalize()).collect();
+    for p in &mut m.positions {
+        *p *= SPHERE_RADIUS;
+    }
+    (m, normals)
+}
+
+/// The template sphere, whatever the input: the floor every method must beat.
+pub struct Sphere;
+
+impl Reconstruct for Sphere {
+    fn method(&self) -> Method {
+        Method::Sphere
+    }
+    fn reconstruct(&self, _input: &Prepared) -> Result<Prediction> {
+        let (mesh, normals) = sphere_mesh();
+        Ok(Prediction { mesh, normals, regions: 1 })
+    }
+}
