@@ -160,8 +160,10 @@ test:
 	+$(MAKE) --no-print-directory -j2 test-rust venv
 	+$(MAKE) --no-print-directory test-python
 
+# MAKEFLAGS cleared: under `make -j2 test` cargo would find make's jobserver
+# variables without its file descriptors (and warn); it schedules its own jobs.
 test-rust:
-	$(CARGO) test --release --locked --workspace
+	MAKEFLAGS= $(CARGO) test --release --locked --workspace
 
 test-python: bins $(VENV)/.done
 	$(VENV)/bin/python -m pytest -q tests/oracle

@@ -1,117 +1,49 @@
-//! A tiny 5x7 bitmap font and a function that draws a string into an RGB8
-//! buffer, for the labels of `rdsr-preview`'s contact sheets and
-//! `rdsr-train`'s plots.
-//!
-//! Why hand-written: the labels need ~45 glyphs (a-z, 0-9, space and
-//! `_ - . : / ( ) ?`); a font crate (and a font file to ship or find on
-//! the user's machine) would be a rasteriser, a file format and a
-//! dependency for what is a 300-byte table here, and there is no maintained
-//! tiny-bitmap-font crate worth depending on for that. The glyphs follow
-//! the classic 5x7 LCD character shapes.
-//!
-//! Letters are drawn with capital shapes whatever their case: at 5x7 a
-//! capital uses the whole cell and reads clearly, while lowercase would
-//! leave 3-4 rows of x-height and no room for descenders. Characters
-//! without a glyph are drawn as `?`.
+//! The one font of the project's pictures: DejaVu Sans (Bitstream
+//! Vera licence with public-domain DejaVu changes, `formats/assets/DejaVu-LICENSE`),
+//! embedded in the binaries so that every machine draws the same pixels.
+//! Text is drawn with imageproc's rasteriser (ab_glyph outlines,
+//! anti-aliased) on RGB8 images: the labels of `rdsr-preview`'s contact
+//! sheets, `rdsr-eval`'s report pictures and `rdsr-infer`'s previews; the
+//! plots register the same bytes with plotters ([`crate::plot`]).
 
-/// Glyph cell width and height in pixels (at scale 1).
-pub const GLYPH_W: usize = 5;
-pub const GLYPH_H: usize = 7;
-/// Horizontal advance per character (glyph plus one column of space).
-pub const ADVANCE: usize = GLYPH_W + 1;
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
+use image::{Rgb, RgbImage};
+use std::sync::OnceLock;
 
-/// `(character, rows top to bottom)`; in each row bit 4 is the leftmost
-/// column and bit 0 the rightmost.
-const GLYPHS: [(char, [u8; GLYPH_H]); 45] = [
-    ('a', [0b01110, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
-    ('b', [0b11110, 0b10001, 0b10001, 0b11110, 0b10001, 0b10001, 0b11110]),
-    ('c', [0b01110, 0b10001, 0b10000, 0b10000, 0b10000, 0b10001, 0b01110]),
-    ('d', [0b11100, 0b10010, 0b10001, 0b10001, 0b10001, 0b10010, 0b11100]),
-    ('e', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b11111]),
-    ('f', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b10000]),
-    ('g', [0b01110, 0b10001, 0b10000, 0b10111, 0b10001, 0b10001, 0b01111]),
-    ('h', [0b10001, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
-    ('i', [0b01110, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('j', [0b00111, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100]),
-    ('k', [0b10001, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010, 0b10001]),
-    ('l', [0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b11111]),
-    ('m', [0b10001, 0b11011, 0b10101, 0b10101, 0b10001, 0b10001, 0b10001]),
-    ('n', [0b10001, 0b10001, 0b11001, 0b10101, 0b10011, 0b10001, 0b10001]),
-    ('o', [0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('p', [0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000, 0b10000]),
-    ('q', [0b01110, 0b10001, 0b10001, 0b10001, 0b10101, 0b10010, 0b01101]),
-    ('r', [0b11110, 0b10001, 0b10001, 0b11110, 0b10100, 0b10010, 0b10001]),
-    ('s', [0b01111, 0b10000, 0b10000, 0b01110, 0b00001, 0b00001, 0b11110]),
-    ('t', [0b11111, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100]),
-    ('u', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
-    ('v', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100]),
-    ('w', [0b10001, 0b10001, 0b10001, 0b10101, 0b10101, 0b10101, 0b01010]),
-    ('x', [0b10001, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0b10001]),
-    ('y', [0b10001, 0b10001, 0b10001, 0b01010, 0b00100, 0b00100, 0b00100]),
-    ('z', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b11111]),
-    ('0', [0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110]),
-    ('1', [0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
-    ('2', [0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111]),
-    ('3', [0b11111, 0b00010, 0b00100, 0b00010, 0b00001, 0b10001, 0b01110]),
-    ('4', [0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010]),
-    ('5', [0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110]),
-    ('6', [0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110]),
-    ('7', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000]),
-    ('8', [0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110]),
-    ('9', [0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100]),
-    (' ', [0, 0, 0, 0, 0, 0, 0]),
-    ('_', [0, 0, 0, 0, 0, 0, 0b11111]),
-    ('-', [0, 0, 0, 0b11111, 0, 0, 0]),
-    ('.', [0, 0, 0, 0, 0, 0b01100, 0b01100]),
-    (':', [0, 0b01100, 0b01100, 0, 0b01100, 0b01100, 0]),
-    ('/', [0, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0]),
-    ('(', [0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010]),
-    (')', [0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000]),
-    ('?', [0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0, 0b00100]),
-];
+/// The embedded font file.
+pub const FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
-/// The rows of `c`'s glyph (letters case-insensitively; `?` for a
-/// character the font lacks).
-pub fn glyph(c: char) -> [u8; GLYPH_H] {
-    let c = c.to_ascii_lowercase();
-    GLYPHS
-        .iter()
-        .find(|(g, _)| *g == c)
-        .or_else(|| GLYPHS.iter().find(|(g, _)| *g == '?'))
-        .map(|(_, rows)| *rows)
-        .expect("the table has '?'")
+/// Text size (pixels per em) at scale 1: capitals about 8 pixels high.
+pub const SIZE_PX: f32 = 11.0;
+
+/// The parsed font.
+pub fn font() -> &'static FontRef<'static> {
+    static FONT: OnceLock<FontRef<'static>> = OnceLock::new();
+    FONT.get_or_init(|| FontRef::try_from_slice(FONT_BYTES).expect("the embedded font parses"))
 }
 
-/// Whether the font has a glyph of its own for `c`.
-pub fn has_glyph(c: char) -> bool {
-    let c = c.to_ascii_lowercase();
-    GLYPHS.iter().any(|(g, _)| *g == c)
+fn px(scale: usize) -> PxScale {
+    PxScale::from(SIZE_PX * scale.max(1) as f32)
 }
 
-/// Width in pixels of `s` drawn at `scale` (no trailing space column).
+/// Width in pixels of `s` at `scale` (imageproc's layout: advances and kerning).
 pub fn text_width(s: &str, scale: usize) -> usize {
-    let n = s.chars().count();
-    if n == 0 {
-        0
-    } else {
-        (n * ADVANCE - 1) * scale
+    if s.is_empty() {
+        return 0;
     }
+    imageproc::drawing::text_size(px(scale), font(), s).0 as usize
 }
 
-/// Height in pixels of a line drawn at `scale`.
+/// Height in pixels of a line at `scale` (ascent to descent).
 pub fn text_height(scale: usize) -> usize {
-    GLYPH_H * scale
+    font().as_scaled(px(scale)).height().ceil() as usize
 }
 
-/// Draws `s` into the RGB8 image `rgb` (`width` pixels a row) with its top
-/// left corner at `(x, y)`, each font pixel a `scale x scale` block of
-/// `color`. Only whole characters that fit within `max_width` pixels from
-/// `x` are drawn, and pixels outside the image are clipped. Returns the
-/// width drawn.
-#[allow(clippy::too_many_arguments)]
+/// Draws `s` with the top left of its line at `(x, y)` in `color`, as many
+/// whole characters as fit in `max_width` pixels (never part of one), and
+/// returns the width drawn. Pixels outside the image are skipped.
 pub fn draw_text(
-    rgb: &mut [u8],
-    width: usize,
+    img: &mut RgbImage,
     x: usize,
     y: usize,
     s: &str,
@@ -119,39 +51,21 @@ pub fn draw_text(
     scale: usize,
     max_width: usize,
 ) -> usize {
-    let height = if width == 0 { 0 } else { rgb.len() / (3 * width) };
-    let scale = scale.max(1);
-    let mut drawn = 0;
-    for (i, c) in s.chars().enumerate() {
-        let x0 = x + i * ADVANCE * scale;
-        if (i * ADVANCE + GLYPH_W) * scale > max_width {
+    // The longest prefix of whole characters that fits.
+    let mut end = 0;
+    for (i, ch) in s.char_indices() {
+        let e = i + ch.len_utf8();
+        if text_width(&s[..e], scale) > max_width {
             break;
         }
-        let rows = glyph(c);
-        for (r, bits) in rows.iter().enumerate() {
-            for col in 0..GLYPH_W {
-                if bits & (1 << (GLYPH_W - 1 - col)) == 0 {
-                    continue;
-                }
-                for dy in 0..scale {
-                    let py = y + r * scale + dy;
-                    if py >= height {
-                        continue;
-                    }
-                    for dx in 0..scale {
-                        let px = x0 + col * scale + dx;
-                        if px >= width {
-                            continue;
-                        }
-                        let o = 3 * (py * width + px);
-                        rgb[o..o + 3].copy_from_slice(&color);
-                    }
-                }
-            }
-        }
-        drawn = (i * ADVANCE + GLYPH_W) * scale;
+        end = e;
     }
-    drawn
+    let shown = &s[..end];
+    if shown.is_empty() {
+        return 0;
+    }
+    imageproc::drawing::draw_text_mut(img, Rgb(color), x as i32, y as i32, px(scale), font(), shown);
+    text_width(shown, scale)
 }
 
 #[cfg(test)]
@@ -159,39 +73,35 @@ mod tests {
     use super::*;
 
     #[test]
-    fn glyphs_fit_the_cell_and_are_distinct() {
-        for (c, rows) in GLYPHS {
-            assert!(rows.iter().all(|r| *r < 32), "{c:?} wider than 5 columns");
-        }
-        for (i, (a, ra)) in GLYPHS.iter().enumerate() {
-            for (b, rb) in &GLYPHS[i + 1..] {
-                assert_ne!(a, b);
-                assert!(ra != rb || *a == ' ', "{a:?} and {b:?} look alike");
-            }
-        }
-        for c in "abcdefghijklmnopqrstuvwxyz0123456789 _-.:/()?".chars() {
-            assert!(has_glyph(c), "{c:?}");
-        }
-        assert_eq!(glyph('A'), glyph('a'));
-        assert_eq!(glyph('#'), glyph('?'));
-        assert!(!has_glyph('#'));
+    fn metrics_follow_the_scale() {
+        assert_eq!(text_width("", 1), 0);
+        let (w1, w2) = (text_width("ab", 1), text_width("ab", 2));
+        assert!((12..=16).contains(&w1), "{w1}");
+        assert!((w2 as i64 - 2 * w1 as i64).abs() <= 2, "{w1} {w2}");
+        assert!(text_width("mmmm", 1) > text_width("iiii", 1), "proportional");
+        assert!((10..=13).contains(&text_height(1)), "{}", text_height(1));
+        assert!(text_height(2) >= 2 * text_height(1) - 1);
     }
 
     #[test]
     fn draws_clipped_whole_characters() {
-        let (w, h) = (20usize, 9usize);
-        let mut img = vec![0u8; 3 * w * h];
-        // "i" at scale 1: top row 01110 -> columns 1..=3 of row 0.
-        let drawn = draw_text(&mut img, w, 0, 0, "ii", [255, 0, 0], 1, 8);
-        assert_eq!(drawn, 5, "the second 'i' does not fit in 8 px");
-        let px = |img: &[u8], x: usize, y: usize| img[3 * (y * w + x)];
-        assert_eq!((px(&img, 0, 0), px(&img, 1, 0), px(&img, 3, 0), px(&img, 4, 0)), (0, 255, 255, 0));
-        assert_eq!(px(&img, 2, 3), 255);
-        assert!((6..w).all(|x| (0..h).all(|y| px(&img, x, y) == 0)));
-        // Scale 2 and clipping at the image edge do not panic.
-        let mut img2 = vec![0u8; 3 * w * h];
-        draw_text(&mut img2, w, 15, 5, "w", [1, 2, 3], 2, usize::MAX);
-        assert_eq!(text_width("ab", 2), 22);
-        assert_eq!(text_width("", 1), 0);
+        let (w, h) = (60u32, 20u32);
+        let mut img = RgbImage::new(w, h);
+        let one = text_width("i", 1);
+        // Room for one character and a half: only the first is drawn.
+        let drawn = draw_text(&mut img, 0, 0, "ii", [255, 0, 0], 1, one + one / 2);
+        assert_eq!(drawn, one);
+        let inked = |img: &RgbImage, x0: u32, x1: u32| (x0..x1).any(|x| (0..h).any(|y| img.get_pixel(x, y)[0] > 0));
+        assert!(inked(&img, 0, one as u32));
+        assert!(!inked(&img, one as u32 + 1, w));
+        // Anti-aliased red on black: only the red channel is set.
+        assert!(img.pixels().all(|p| p[1] == 0 && p[2] == 0));
+        // Text running off the image does not panic; the same call draws the same pixels.
+        let mut a = RgbImage::new(w, h);
+        let mut b = RgbImage::new(w, h);
+        draw_text(&mut a, 50, 12, "wide", [1, 2, 3], 2, usize::MAX);
+        draw_text(&mut b, 50, 12, "wide", [1, 2, 3], 2, usize::MAX);
+        assert_eq!(a, b);
+        assert_eq!(draw_text(&mut a, 0, 0, "x", [9, 9, 9], 1, 0), 0);
     }
 }

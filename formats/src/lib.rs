@@ -1,13 +1,12 @@
 //! Shared data types and file formats of rdsr: the triangle mesh, its
 //! readers and writers (OFF, OBJ, PLY), validation and cleaning, topology
-//! statistics, the camera, per-object metadata, atomic output, a 5x7
-//! bitmap font for image labels, and the evaluation metrics ([`measure`]:
+//! statistics, the camera, per-object metadata, atomic output, the
+//! pictures' canvas ([`picture`]), embedded font ([`font`]) and plots ([`plot`]), and the evaluation metrics ([`measure`]:
 //! geometry only, shared by `rdsr-eval` and the trainer's validation).
 
 pub mod atomic;
 pub mod camera;
 pub mod clean;
-pub mod draw;
 pub mod error;
 pub mod font;
 pub mod frame;
@@ -18,6 +17,8 @@ pub mod mesh;
 pub mod meta;
 pub mod obj;
 pub mod off;
+pub mod picture;
+pub mod plot;
 pub mod ply;
 pub mod png;
 pub mod polygon;

@@ -9,6 +9,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use rdsr_formats::atomic::write_json_atomic;
 use rdsr_formats::measure::metrics::{compare_meshes_detailed, depth_error, CompareConfig};
+use rdsr_formats::picture::Draw as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

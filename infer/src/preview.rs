@@ -6,9 +6,11 @@
 //! map (the learned path's frozen SR-Net; without one the panel says why).
 
 use crate::report::sketch_panel;
-use crate::shading::{orbit_camera, shade, Rgb};
+use crate::shading::{orbit_camera, shade};
 use crate::sketch_input::Prepared;
-use rdsr_formats::font::text_width;
+use image::RgbImage;
+use rdsr_formats::font::{text_height, text_width};
+use rdsr_formats::picture::{picture, Draw};
 use rdsr_formats::Mesh;
 
 /// Side of a panel in pixels (the 128x128 renders at 2x).
@@ -27,7 +29,7 @@ const INK: [u8; 3] = [40, 40, 40];
 const FRAME: [u8; 3] = [200, 200, 200];
 
 /// The input drawing composited on white and fitted into a panel (aspect kept).
-fn input_panel(input: &image::DynamicImage) -> Rgb {
+fn input_panel(input: &image::DynamicImage) -> RgbImage {
     let rgba = input.to_rgba8();
     let (w, h) = rgba.dimensions();
     let s = (PANEL as f64 / w.max(h) as f64).min(8.0);
@@ -37,7 +39,7 @@ fn input_panel(input: &image::DynamicImage) -> Rgb {
     );
     let filter = if s < 1.0 { image::imageops::FilterType::Triangle } else { image::imageops::FilterType::Nearest };
     let small = image::imageops::resize(&rgba, nw, nh, filter);
-    let mut img = Rgb::new(PANEL, PANEL, [255, 255, 255]);
+    let mut img = picture(PANEL, PANEL, [255, 255, 255]);
     let (ox, oy) = ((PANEL - nw as usize) / 2, (PANEL - nh as usize) / 2);
     for (x, y, p) in small.enumerate_pixels() {
         let a = p[3] as f64 / 255.0;
@@ -48,8 +50,8 @@ fn input_panel(input: &image::DynamicImage) -> Rgb {
 }
 
 /// SR-Net's sketch (`r x r` in [0, 1], dark lines on white) in a panel.
-fn sketch_probabilities_panel(v: &[f32], r: usize) -> Rgb {
-    let mut img = Rgb::new(PANEL, PANEL, [255, 255, 255]);
+fn sketch_probabilities_panel(v: &[f32], r: usize) -> RgbImage {
+    let mut img = picture(PANEL, PANEL, [255, 255, 255]);
     let s = (PANEL / r.max(1)).max(1);
     for y in 0..r.min(PANEL) {
         for x in 0..r.min(PANEL) {
@@ -65,8 +67,8 @@ fn sketch_probabilities_panel(v: &[f32], r: usize) -> Rgb {
 }
 
 /// The panel when there is no SR-Net sketch: why, wrapped.
-fn srnet_panel(why: &str) -> Rgb {
-    let mut img = Rgb::new(PANEL, PANEL, [238, 238, 238]);
+fn srnet_panel(why: &str) -> RgbImage {
+    let mut img = picture(PANEL, PANEL, [238, 238, 238]);
     let mut lines = vec!["sr-net: no sketch".to_string(), String::new()];
     let mut line = String::new();
     for word in why.to_lowercase().split_whitespace() {
@@ -81,7 +83,7 @@ fn srnet_panel(why: &str) -> Rgb {
     lines.push(line);
     for (k, line) in lines.iter().take(14).enumerate() {
         let x = (PANEL.saturating_sub(text_width(line, 1))) / 2;
-        img.text(x, 48 + k * 12, line, INK, 1);
+        img.text(x, 48 + k * (text_height(1) + 2), line, INK, 1);
     }
     img
 }
@@ -93,8 +95,8 @@ pub type SrPanel<'a> = std::result::Result<(&'a [f32], usize), &'a str>;
 /// The preview of one sketch: `input` as read, `prepared` its dataset
 /// form, `mesh` the reconstruction in the front frame; `footer` goes under
 /// the panels (file name, method, mesh size); `sr` the SR-Net panel.
-pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, sr: SrPanel, footer: &str) -> Rgb {
-    let mut img = Rgb::new(WIDTH, HEIGHT, [255, 255, 255]);
+pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, sr: SrPanel, footer: &str) -> RgbImage {
+    let mut img = picture(WIDTH, HEIGHT, [255, 255, 255]);
     let (w, h) = prepared.sketch.dimensions();
     let s = PANEL / w.max(h) as usize;
     let size = crate::front::SIZE as u32;
@@ -104,19 +106,19 @@ pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, sr
         ("side (right)", orbit_camera(90.0, 0.0, size)),
         ("top", rdsr_formats::frame::six_cameras(crate::front::DISTANCE, crate::front::FOV_Y_DEG, size, size)[4]),
     ];
-    let mut panels: Vec<(String, Rgb)> = vec![
+    let mut panels: Vec<(String, RgbImage)> = vec![
         ("input".into(), input_panel(input)),
         ("cleaned sketch and silhouette".into(), {
             let small = sketch_panel(prepared.sketch.as_raw(), prepared.mask.as_raw(), w as usize, h as usize);
-            let mut p = Rgb::new(PANEL, PANEL, [255, 255, 255]);
+            let mut p = picture(PANEL, PANEL, [255, 255, 255]);
             p.blit(&small, 0, 0, s.max(1));
             p
         }),
     ];
     for (name, cam) in &views {
         let r = shade(mesh, cam, None);
-        let mut p = Rgb::new(PANEL, PANEL, [255, 255, 255]);
-        p.blit(&r, 0, 0, (PANEL / r.width).max(1));
+        let mut p = picture(PANEL, PANEL, [255, 255, 255]);
+        p.blit(&r, 0, 0, (PANEL / r.width() as usize).max(1));
         panels.push((format!("mesh: {name}"), p));
     }
     panels.push((
@@ -128,10 +130,10 @@ pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, sr
     ));
     for (k, (title, p)) in panels.iter().enumerate() {
         let x = MARGIN + k * (PANEL + MARGIN);
-        img.text(x, 6, title, INK, 1);
+        img.text(x, (TITLE_H - text_height(1)) / 2, title, INK, 1);
         img.fill_rect(x - 1, TITLE_H - 1, PANEL + 2, PANEL + 2, FRAME);
         img.blit(p, x, TITLE_H, 1);
     }
-    img.text(MARGIN, TITLE_H + PANEL + 7, footer, INK, 1);
+    img.text(MARGIN, TITLE_H + PANEL + (FOOTER_H - text_height(1)) / 2 + 1, footer, INK, 1);
     img
 }

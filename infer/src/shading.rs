@@ -1,65 +1,14 @@
-//! Shaded pictures of meshes for the previews and the evaluation's gallery:
-//! an RGB8 canvas ([`Rgb`]), orbit cameras around the frame, Lambert
+//! Shaded pictures of meshes for the previews and the evaluation's gallery
+//! (on `rdsr_formats::picture`'s canvas): orbit cameras around the frame, Lambert
 //! shading of the z-buffer ([`crate::views::fragments`]) and the colour map
 //! of per-vertex errors.
 
 use crate::views::fragments;
 use glam::DVec3;
+use image::RgbImage;
+use rdsr_formats::picture::{picture, Draw};
 use rdsr_formats::{Camera, Mesh};
 use rdsr_npr::render::zbuffer::Fragments;
-
-/// An RGB8 picture.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Rgb {
-    pub width: usize,
-    pub height: usize,
-    pub data: Vec<u8>,
-}
-
-impl Rgb {
-    pub fn new(width: usize, height: usize, colour: [u8; 3]) -> Self {
-        Self { width, height, data: colour.repeat(width * height) }
-    }
-
-    pub fn get(&self, x: usize, y: usize) -> [u8; 3] {
-        let o = 3 * (y * self.width + x);
-        [self.data[o], self.data[o + 1], self.data[o + 2]]
-    }
-
-    pub fn set(&mut self, x: usize, y: usize, c: [u8; 3]) {
-        if x < self.width && y < self.height {
-            let o = 3 * (y * self.width + x);
-            self.data[o..o + 3].copy_from_slice(&c);
-        }
-    }
-
-    /// Copies `src` scaled by an integer factor (nearest) with its top-left at (x, y).
-    pub fn blit(&mut self, src: &Rgb, x: usize, y: usize, scale: usize) {
-        for sy in 0..src.height * scale {
-            for sx in 0..src.width * scale {
-                self.set(x + sx, y + sy, src.get(sx / scale, sy / scale));
-            }
-        }
-    }
-
-    pub fn fill_rect(&mut self, x: usize, y: usize, w: usize, h: usize, c: [u8; 3]) {
-        for yy in y..(y + h).min(self.height) {
-            for xx in x..(x + w).min(self.width) {
-                self.set(xx, yy, c);
-            }
-        }
-    }
-
-    /// Draws `s` in the 5x7 font at `scale`, clipped to the picture.
-    pub fn text(&mut self, x: usize, y: usize, s: &str, c: [u8; 3], scale: usize) {
-        let w = self.width;
-        rdsr_formats::font::draw_text(&mut self.data, w, x, y, s, c, scale, w.saturating_sub(x));
-    }
-
-    pub fn png(&self) -> Vec<u8> {
-        rdsr_formats::png::encode_rgb8(&self.data, self.width as u32, self.height as u32)
-    }
-}
 
 /// Background of the shaded pictures.
 pub const BACKGROUND: [u8; 3] = [255, 255, 255];
@@ -86,13 +35,13 @@ pub fn orbit_camera(az: f64, el: f64, size: u32) -> Camera {
 /// against a light from the viewer's upper left (two-sided, so an
 /// inside-out face is lit as well), ambient 0.25; per-vertex `colours`
 /// (linear 0..1) interpolated, or [`CLAY`]; background [`BACKGROUND`].
-pub fn shade(mesh: &Mesh, cam: &Camera, colours: Option<&[[f64; 3]]>) -> Rgb {
+pub fn shade(mesh: &Mesh, cam: &Camera, colours: Option<&[[f64; 3]]>) -> RgbImage {
     let frags = fragments(mesh, cam);
     let normals = mesh.vertex_normals();
     let f = cam.frame();
     // Light in the world: from the eye, a little up and to the left.
     let light = (-f.forward + 0.5 * f.up - 0.4 * f.right).normalize();
-    let mut img = Rgb::new(frags.width, frags.height, BACKGROUND);
+    let mut img = picture(frags.width, frags.height, BACKGROUND);
     for pix in 0..frags.width * frags.height {
         let face = frags.face[pix];
         if face == Fragments::<f64>::NONE {
@@ -142,7 +91,7 @@ mod tests {
     #[test]
     fn shading_and_colours() {
         let img = shade(&sphere(0.5), &orbit_camera(30.0, 20.0, 64), None);
-        assert_eq!((img.width, img.height, img.data.len()), (64, 64, 64 * 64 * 3));
+        assert_eq!((img.width(), img.height(), img.as_raw().len()), (64, 64, 64 * 64 * 3));
         assert_eq!(img.get(0, 0), BACKGROUND);
         assert_ne!(img.get(32, 32), BACKGROUND);
         assert_eq!(colour_map(0.0), [0.267, 0.005, 0.329]);

@@ -7,6 +7,7 @@ use rdsr_formats::font::{draw_text, text_height};
 use rdsr_formats::meta::{
     Generator, Manifest, ManifestShard, Normalisation, Pca, SampleMeta, Source, View, SCHEMA_VERSION,
 };
+use rdsr_formats::picture::picture;
 use rdsr_formats::png::{decode, encode_l16, encode_l8, encode_rgb8, Layout};
 use rdsr_formats::shard::{read_shard, DecodedSample, ShardWriter};
 use rdsr_npr::stage::preview::*;
@@ -132,9 +133,9 @@ fn sheet_size_follows_the_layout() {
     let s = decoded(dir.path(), "cat-a", &[(0, 0, true), (2, 13, false)], W, H);
     for scale in [1usize, 2] {
         let (w, h, rgb) = contact_sheet(&s, &SheetOptions { scale });
-        let t = 7 * scale;
+        let t = rdsr_formats::font::text_height(scale);
         let (tw, th) = (W as usize * scale, H as usize * scale);
-        // margins 6, 10 tiles 3 apart; header line + 8; per row key line + 4,
+        // margins 6, 10 tiles 3 apart; header line (the font's line height) + 8; per row key line + 4,
         // labels + 3, tiles; rows 9 apart.
         assert_eq!(w as usize, 6 + 10 * tw + 9 * 3 + 6);
         assert_eq!(h as usize, 6 + t + 8 + 2 * (t + 4 + t + 3 + th) + 9 + 6);
@@ -213,21 +214,27 @@ fn tiles_hold_the_source_pixels() {
         let count = |c: [u8; 3]| tile.iter().filter(|&&p| p == c).count();
         assert!(count(NO_SKETCH_FILL) > tile.len() / 2, "scale {scale}");
         assert!(count(NO_SKETCH_MARK) > 2 * th, "the cross");
-        assert!(count(NO_SKETCH_TEXT) > 20, "the words");
+        // The words, anti-aliased: white on the dark box, with greys between.
+        let grey_between = |p: &[u8; 3]| p[0] == p[1] && p[1] == p[2] && p[0] > BACKGROUND[0];
+        assert!(tile.iter().filter(|p| grey_between(p)).count() > 20, "the words");
         assert_eq!(px(&rgb, sw, tx, ty), NO_SKETCH_MARK, "the cross reaches the corners");
         assert_eq!(px(&rgb, sw, tx + tw - 1, ty), NO_SKETCH_MARK);
-        assert_eq!(
-            count(NO_SKETCH_FILL) + count(NO_SKETCH_MARK) + count(NO_SKETCH_TEXT) + count(BACKGROUND),
-            tile.len()
-        );
+        let words = tile.iter().filter(|p| grey_between(p)).count();
+        assert_eq!(count(NO_SKETCH_FILL) + count(NO_SKETCH_MARK) + words + count(BACKGROUND), tile.len());
+        assert!(count(NO_SKETCH_TEXT) <= words);
     }
 }
 
 /// The pixels of `text` drawn alone on the background in a band of the sheet's width.
 fn band_with(text: &str, width: usize, x: usize, color: [u8; 3], scale: usize, max_w: usize) -> Vec<u8> {
-    let mut band = BACKGROUND.repeat(width * text_height(scale));
-    draw_text(&mut band, width, x, 0, text, color, scale, max_w);
-    band
+    let mut band = picture(width, text_height(scale), BACKGROUND);
+    draw_text(&mut band, x, 0, text, color, scale, max_w);
+    band.into_raw()
+}
+
+/// Pixels inked by text (anti-aliased: any colour but the background).
+fn inked(band: &[u8]) -> usize {
+    band.chunks(3).filter(|p| *p != BACKGROUND).count()
 }
 
 fn band_of(rgb: &[u8], width: usize, y: usize, scale: usize) -> Vec<u8> {
@@ -258,20 +265,20 @@ fn labels_are_drawn_in_their_bands() {
             let (kx, ky) = l.key_origin(r);
             let band = band_of(&rgb, sw, ky, scale);
             assert_eq!(band, band_with(&label, sw, kx, KEY_COLOR, scale, inner), "row {r} key line");
-            assert!(band.chunks(3).filter(|p| *p == KEY_COLOR).count() > 100 * scale * scale);
+            assert!(inked(&band) > 100 * scale * scale);
             // Tile labels: each column's label band is exactly its label.
             let (_, ly) = l.label_origin(r, 0);
-            let mut want = BACKGROUND.repeat(sw * text_height(scale));
+            let mut want = picture(sw, text_height(scale), BACKGROUND);
             for (c, text) in TILE_LABELS.iter().enumerate() {
                 let (lx, _) = l.label_origin(r, c);
-                draw_text(&mut want, sw, lx, 0, text, LABEL_COLOR, scale, l.tile_w);
+                draw_text(&mut want, lx, 0, text, LABEL_COLOR, scale, l.tile_w);
                 let n = (0..text_height(scale))
                     .flat_map(|y| (lx..lx + l.tile_w).map(move |x| (x, y)))
-                    .filter(|&(x, y)| px(&rgb, sw, x, ly + y) == LABEL_COLOR)
+                    .filter(|&(x, y)| px(&rgb, sw, x, ly + y) != BACKGROUND)
                     .count();
                 assert!(n >= 10 * scale * scale, "row {r} label {text}: {n} pixels");
             }
-            assert_eq!(band_of(&rgb, sw, ly, scale), want, "row {r} tile labels");
+            assert_eq!(band_of(&rgb, sw, ly, scale), want.into_raw(), "row {r} tile labels");
         }
         // The gaps between bands are background, and the separator line is drawn.
         let (_, ky) = l.key_origin(1);

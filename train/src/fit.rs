@@ -203,7 +203,7 @@ fn write_outputs(
     }
     let path = o.out.join("fit.csv");
     write_atomic(&path, csv.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))?;
-    let png = crate::plot::fit_sheet(&o.key, target, fitted, hard, (w, h), rows);
+    let png = crate::plot::fit_sheet(&o.key, target, fitted, hard, (w, h), rows).map_err(|e| anyhow::anyhow!(e))?;
     let path = o.out.join("fit.png");
     write_atomic(&path, &png).with_context(|| format!("{}: cannot write", path.display()))?;
     Ok(())

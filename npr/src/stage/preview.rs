@@ -3,8 +3,8 @@
 //! side, each tile labelled and each row labelled with the sample's key,
 //! so a collection can be looked at before training.
 //!
-//! Layout (all sizes in sheet pixels, `s` the scale, `t = 7 s` the text
-//! height; see [`SheetLayout`]): a margin of [`MARGIN`] all round; a header
+//! Layout (all sizes in sheet pixels, `s` the scale, `t` the text height
+//! of the embedded font at `s`, `rdsr_formats::font`; see [`SheetLayout`]): a margin of [`MARGIN`] all round; a header
 //! line (legend) of height `t` followed by [`HEADER_GAP`]; then per row the
 //! key line (`t` + [`KEY_GAP`]), the tile labels (`t` + [`LABEL_GAP`]) and
 //! the tiles (the largest image of the sheet times `s`), tiles [`GAP`]
@@ -13,8 +13,10 @@
 //! gives the same bytes.
 
 use anyhow::{anyhow, bail, Context, Result};
+use image::RgbImage;
 use rdsr_formats::font::{draw_text, text_height, text_width};
 use rdsr_formats::meta::Manifest;
+use rdsr_formats::picture::{picture, Draw};
 use rdsr_formats::shard::{read_shard, DecodedSample};
 use std::path::{Path, PathBuf};
 
@@ -182,19 +184,14 @@ pub fn depth_grey(depth: &[u16]) -> Vec<u8> {
         .collect()
 }
 
+/// The sheet being drawn (`rdsr_formats::picture`'s canvas).
 struct Canvas {
-    w: usize,
-    rgb: Vec<u8>,
+    img: RgbImage,
 }
 
 impl Canvas {
     fn fill(&mut self, x: usize, y: usize, w: usize, h: usize, c: [u8; 3]) {
-        for yy in y..y + h {
-            for xx in x..x + w {
-                let o = 3 * (yy * self.w + xx);
-                self.rgb[o..o + 3].copy_from_slice(&c);
-            }
-        }
+        self.img.fill_rect(x, y, w, h, c);
     }
 
     /// Draws a `w x h` image given per pixel by `px`, scaled by `s`.
@@ -203,10 +200,8 @@ impl Canvas {
             for sx in 0..w {
                 let c = px(sy * w + sx);
                 for dy in 0..s {
-                    let row = (y0 + sy * s + dy) * self.w;
                     for dx in 0..s {
-                        let o = 3 * (row + x0 + sx * s + dx);
-                        self.rgb[o..o + 3].copy_from_slice(&c);
+                        self.img.set(x0 + sx * s + dx, y0 + sy * s + dy, c);
                     }
                 }
             }
@@ -214,7 +209,7 @@ impl Canvas {
     }
 
     fn text(&mut self, x: usize, y: usize, s: &str, c: [u8; 3], scale: usize, max_w: usize) {
-        draw_text(&mut self.rgb, self.w, x, y, s, c, scale, max_w);
+        draw_text(&mut self.img, x, y, s, c, scale, max_w);
     }
 
     /// The "no sketch" mark: a dark red tile with a red cross and the words
@@ -228,8 +223,7 @@ impl Canvas {
                 let d1 = (xi * hi - yi * wi).abs();
                 let d2 = (xi * hi - (hi - 1 - yi) * wi).abs();
                 let c = if d1 <= half_thick || d2 <= half_thick { NO_SKETCH_MARK } else { NO_SKETCH_FILL };
-                let o = 3 * ((y0 + y) * self.w + x0 + x);
-                self.rgb[o..o + 3].copy_from_slice(&c);
+                self.img.set(x0 + x, y0 + y, c);
             }
         }
         let text = "no sketch";
@@ -261,7 +255,7 @@ fn grey(v: u8) -> [u8; 3] {
 pub fn contact_sheet(samples: &[DecodedSample], opts: &SheetOptions) -> (u32, u32, Vec<u8>) {
     let l = SheetLayout::for_samples(samples, opts);
     let s = l.scale;
-    let mut cv = Canvas { w: l.width, rgb: BACKGROUND.repeat(l.width * l.height) };
+    let mut cv = Canvas { img: picture(l.width, l.height, BACKGROUND) };
     let inner_w = l.width - 2 * MARGIN;
     let (hx, hy) = l.header_origin();
     cv.text(hx, hy, &header_label(samples.len()), HEADER_COLOR, s, inner_w);
@@ -307,7 +301,7 @@ pub fn contact_sheet(samples: &[DecodedSample], opts: &SheetOptions) -> (u32, u3
             cv.fill(MARGIN, l.separator_y(r), inner_w, 1, SEPARATOR_COLOR);
         }
     }
-    (l.width as u32, l.height as u32, cv.rgb)
+    (l.width as u32, l.height as u32, cv.img.into_raw())
 }
 
 /// Picks samples of a shard: `n` in all, shared out over `levels` in the

@@ -132,7 +132,8 @@ impl History {
             self.epochs.iter().filter_map(|r| r.train.get("loss").map(|&l| (r.step as f64, l))).collect();
         let val: Vec<(f64, f64)> =
             self.epochs.iter().filter_map(|r| r.val.as_ref()?.get("loss").map(|&l| (r.step as f64, l))).collect();
-        write_atomic(&run.join("loss.png"), &crate::plot::loss_png(title, &steps, &train, &val))
+        let png = crate::plot::loss_png(title, &steps, &train, &val).map_err(std::io::Error::other)?;
+        write_atomic(&run.join("loss.png"), &png)
     }
 }
 
