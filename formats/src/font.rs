@@ -51,15 +51,14 @@ pub fn draw_text(
     scale: usize,
     max_width: usize,
 ) -> usize {
-    // The longest prefix of whole characters that fits.
-    let mut end = 0;
-    for (i, ch) in s.char_indices() {
-        let e = i + ch.len_utf8();
-        if text_width(&s[..e], scale) > max_width {
-            break;
-        }
-        end = e;
-    }
+    // The longest prefix of whole characters that fits: the whole string
+    // when it does (one layout), else searched character by character.
+    let end = if text_width(s, scale) <= max_width {
+        s.len()
+    } else {
+        let ends = s.char_indices().map(|(i, ch)| i + ch.len_utf8());
+        ends.take_while(|&e| text_width(&s[..e], scale) <= max_width).last().unwrap_or(0)
+    };
     let shown = &s[..end];
     if shown.is_empty() {
         return 0;

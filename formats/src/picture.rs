@@ -54,7 +54,7 @@ impl Draw for RgbImage {
         let s = scale.max(1);
         for sy in 0..src.height() as usize * s {
             for sx in 0..src.width() as usize * s {
-                self.set(x + sx, y + sy, src.get((sx / s) as usize, (sy / s) as usize));
+                self.set(x + sx, y + sy, src.get(sx / s, sy / s));
             }
         }
     }

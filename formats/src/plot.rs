@@ -37,6 +37,11 @@ pub fn draw_rgb(width: u32, height: u32, draw: impl FnOnce(&Area) -> Result<(), 
     Ok(buf)
 }
 
+/// The plots' text style: the embedded font at `size` pixels in colour `c`.
+pub fn text_style(size: u32, c: [u8; 3]) -> TextStyle<'static> {
+    (FAMILY, size).into_font().color(&colour(c))
+}
+
 /// An RGB colour of plotters from bytes.
 pub fn colour(c: [u8; 3]) -> RGBColor {
     RGBColor(c[0], c[1], c[2])
@@ -49,7 +54,7 @@ mod tests {
     #[test]
     fn draws_the_same_pixels_every_time() {
         let draw = |area: &Area| -> Result<(), PlotError> {
-            area.draw(&Text::new("12.5", (5, 5), (FAMILY, 14).into_font().color(&BLACK)))?;
+            area.draw(&Text::new("12.5", (5, 5), text_style(14, [0, 0, 0])))?;
             area.draw(&Rectangle::new([(20, 20), (40, 30)], colour([200, 0, 0]).filled()))?;
             Ok(())
         };

@@ -169,29 +169,32 @@ pub fn predict(rec: &dyn Reconstruct, sample: &DecodedSample) -> Result<Predicti
             .ok_or_else(|| anyhow!("{what} has the wrong number of pixels"))
     };
     let mask = image(&sample.mask, "mask.png")?;
+    // A method that reads only the silhouette gets a blank sketch.
     let sketch = match &sample.sketch {
-        Some(s) => image(s, "sketch.png")?,
+        Some(s) if rec.needs_sketch() => image(s, "sketch.png")?,
         None if rec.needs_sketch() => bail!("the sample has no sketch.png"),
-        None => image::GrayImage::new(sample.width, sample.height),
+        _ => image::GrayImage::new(sample.width, sample.height),
     };
-    if rec.method() == Method::Inflate {
-        let cam = &sample.meta.view.front.camera;
-        let front = crate::front::camera();
-        let frame = FrontFrame::of_view(&sample.meta.view);
-        let same = cam.width == front.width
-            && cam.height == front.height
-            && (cam.fov_y_deg - front.fov_y_deg).abs() < 1e-9
-            && (frame.distance - crate::front::DISTANCE).abs() < 1e-9;
-        if !same {
-            bail!(
-                "the inflation works in the dataset's front camera ({}x{}, {} deg, distance {}); this sample's is {}x{}, {} deg, distance {}",
-                front.width, front.height, front.fov_y_deg, crate::front::DISTANCE,
-                cam.width, cam.height, cam.fov_y_deg, frame.distance
-            );
-        }
-        return rec.reconstruct(&Prepared::from_dataset(sketch, mask)).context("inflating mask.png");
+    let prepared = Prepared::from_dataset(sketch, mask);
+    if rec.method() != Method::Inflate {
+        return rec.reconstruct(&prepared);
     }
-    rec.reconstruct(&Prepared::from_dataset(sketch, mask))
+    // The inflation's front camera is the dataset's.
+    let cam = &sample.meta.view.front.camera;
+    let front = crate::front::camera();
+    let frame = FrontFrame::of_view(&sample.meta.view);
+    let same = cam.width == front.width
+        && cam.height == front.height
+        && (cam.fov_y_deg - front.fov_y_deg).abs() < 1e-9
+        && (frame.distance - crate::front::DISTANCE).abs() < 1e-9;
+    if !same {
+        bail!(
+            "the inflation works in the dataset's front camera ({}x{}, {} deg, distance {}); this sample's is {}x{}, {} deg, distance {}",
+            front.width, front.height, front.fov_y_deg, crate::front::DISTANCE,
+            cam.width, cam.height, cam.fov_y_deg, frame.distance
+        );
+    }
+    rec.reconstruct(&prepared).context("inflating mask.png")
 }
 
 /// Evaluates one sample: its result, the prediction with its vertex normals, and the ground truth.

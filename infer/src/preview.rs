@@ -51,18 +51,13 @@ fn input_panel(input: &image::DynamicImage) -> RgbImage {
 
 /// SR-Net's sketch (`r x r` in [0, 1], dark lines on white) in a panel.
 fn sketch_probabilities_panel(v: &[f32], r: usize) -> RgbImage {
-    let mut img = picture(PANEL, PANEL, [255, 255, 255]);
-    let s = (PANEL / r.max(1)).max(1);
-    for y in 0..r.min(PANEL) {
-        for x in 0..r.min(PANEL) {
-            let g = (255.0 * (1.0 - v[y * r + x].clamp(0.0, 1.0))).round() as u8;
-            for dy in 0..s {
-                for dx in 0..s {
-                    img.set(x * s + dx, y * s + dy, [g, g, g]);
-                }
-            }
-        }
+    let mut small = picture(r, r, [255, 255, 255]);
+    for (k, &p) in v.iter().take(r * r).enumerate() {
+        let g = (255.0 * (1.0 - p.clamp(0.0, 1.0))).round() as u8;
+        small.set(k % r, k / r, [g, g, g]);
     }
+    let mut img = picture(PANEL, PANEL, [255, 255, 255]);
+    img.blit(&small, 0, 0, (PANEL / r.max(1)).max(1));
     img
 }
 

@@ -4,7 +4,7 @@
 
 use plotters::prelude::*;
 use rdsr_formats::font::draw_text;
-use rdsr_formats::plot::{colour, draw_rgb, Area, PlotError, FAMILY};
+use rdsr_formats::plot::{colour, draw_rgb, text_style, Area, PlotError};
 
 const W: u32 = 720;
 const H: u32 = 420;
@@ -56,7 +56,7 @@ fn draw_curves(
     if l1 <= l0 {
         l1 = l0 + 0.25;
     }
-    let text = |size: u32| (FAMILY, size).into_font().color(&colour(AXIS));
+    let text = |size: u32| text_style(size, AXIS);
     let mut chart = ChartBuilder::on(area)
         .caption(title, text(13))
         .margin(12)

@@ -6,7 +6,7 @@
 use super::tables::{Metric, Stat, Tables};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use rdsr_formats::plot::{colour, draw_rgb, Area, PlotError, FAMILY};
+use rdsr_formats::plot::{colour, draw_rgb, text_style as font, Area, PlotError};
 use std::collections::BTreeMap;
 
 const INK: [u8; 3] = [40, 40, 40];
@@ -94,7 +94,6 @@ fn draw_bars(
     hi: f64,
     subtitle: &str,
 ) -> Result<(), PlotError> {
-    let font = |size: u32, c: [u8; 3]| (FAMILY, size).into_font().color(&colour(c));
     let better = if m.higher_is_better { "higher is better" } else { "lower is better" };
     area.draw(&Text::new(format!("{} by category ({better})", m.title), (70, 8), font(17, INK)))?;
     area.draw(&Text::new(subtitle.to_string(), (70, 30), font(11, INK)))?;

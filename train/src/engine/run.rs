@@ -176,7 +176,7 @@ fn fresh_state<T: Task>(task: &T) -> TrainState {
 /// its validation and its row of the history), finish.
 pub fn train<T: Task>(task: T, o: &RunOptions) -> Result<RunSummary> {
     let mut s = Session::open(task, o)?;
-    while !s.done && s.state.epoch < s.epochs {
+    while !s.done() && s.state.epoch < s.epochs {
         match s.train_epoch()? {
             Some(epoch) => s.end_epoch(epoch)?,
             None => break,
@@ -213,7 +213,6 @@ struct Session<'a, T: Task> {
     last_checkpoint: Option<(usize, usize)>,
     title: String,
     headline: Vec<String>,
-    done: bool,
     stopped: bool,
 }
 
@@ -323,7 +322,6 @@ impl<'a, T: Task> Session<'a, T> {
             title: format!("{} ({})", task.title(), o.out.display()),
             headline: task.headline().iter().map(|s| s.to_string()).collect(),
             last_checkpoint: (state.step > 0).then_some((state.step, state.history.epochs.len())),
-            done: state.step >= total_steps,
             seconds_before: state.seconds,
             task,
             o,
@@ -353,6 +351,11 @@ impl<'a, T: Task> Session<'a, T> {
         } else {
             self.pb.println(line)
         }
+    }
+
+    /// Whether every step of the run is taken.
+    fn done(&self) -> bool {
+        self.state.step >= self.total_steps
     }
 
     fn model(&self) -> &T::Model {
@@ -408,8 +411,7 @@ impl<'a, T: Task> Session<'a, T> {
                 loss,
                 e.samples as f64 / e.train_secs.max(1e-9)
             ));
-            self.done = self.state.step >= self.total_steps;
-            let stop_now = self.o.stop_after.is_some_and(|n| self.session_steps >= n) && !self.done;
+            let stop_now = self.o.stop_after.is_some_and(|n| self.session_steps >= n) && !self.done();
             let every = self.tc.checkpoint_every;
             if (every > 0 && self.state.step % every == 0) || stop_now {
                 self.state.skipped = e.stats.skipped.load(Ordering::Relaxed);
@@ -420,7 +422,7 @@ impl<'a, T: Task> Session<'a, T> {
                 self.stopped = true;
                 return Ok(None);
             }
-            if self.done {
+            if self.done() {
                 break;
             }
         }
@@ -434,7 +436,7 @@ impl<'a, T: Task> Session<'a, T> {
         for why in e.stats.skip_reasons.lock().unwrap().iter() {
             self.say(format!("skipped: {why}"));
         }
-        let last = self.done || self.state.epoch + 1 >= self.epochs;
+        let last = self.done() || self.state.epoch + 1 >= self.epochs;
         let every = self.tc.validate_every;
         let due = (every > 0 && (self.state.epoch + 1) % every == 0) || last;
         let val = if !self.val_split.shards.is_empty() && due {

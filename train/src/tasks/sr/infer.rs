@@ -10,12 +10,9 @@
 use super::config::SrConfig;
 use crate::backend::Backend;
 use crate::engine::checkpoint;
-use crate::nets::unet::SrNet;
-use crate::nets::unet::{SILHOUETTE, SKETCH};
-use anyhow::bail;
-use anyhow::{anyhow, Result};
-use burn::tensor::Device;
-use burn::tensor::{Tensor, TensorData};
+use crate::nets::unet::{SrNet, SILHOUETTE, SKETCH};
+use anyhow::{anyhow, bail, Result};
+use burn::tensor::{Device, Tensor, TensorData};
 use rdsr_formats::atomic::write_atomic;
 use rdsr_formats::png::encode_l8;
 use std::path::Path;
