@@ -28,6 +28,18 @@ pub struct InferArgs {
     /// `rdsr-train sd` run folder or shipped model (e.g. models/fourleg-cpu); implies --method sdnet.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Steps of test-time refinement through the front view (default:
+    /// 50 with --method sdnet, 0 otherwise; 0 turns it off).
+    #[arg(long)]
+    pub refine: Option<usize>,
+    /// Refinement's learning rate, resolution and weights (TOML; the keys of
+    /// `rdsr_train::refine::RefineConfig`, the others at their defaults).
+    #[arg(long)]
+    pub refine_config: Option<PathBuf>,
+    /// The SR-Net run of refinement's sketch term (default: the model's own;
+    /// e.g. `--method inflate --refine 50 --sr models/fourleg-cpu/sr`).
+    #[arg(long)]
+    pub sr: Option<PathBuf>,
     /// Silhouette to use instead of flooding the strokes (same size as the sketch; one sketch only).
     #[arg(long)]
     pub mask: Option<PathBuf>,
@@ -91,19 +103,31 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &dyn Rec
         let input =
             image::open(sketch).with_context(|| format!("{}: reading it again for the preview", sketch.display()))?;
         let footer = format!(
-            "{} to {} ({}: {} vertices {} faces)",
+            "{} to {} ({}{}: {} vertices {} faces)",
             sketch.display(),
             out.display(),
             rec.method().name(),
+            match rec.refine_steps() {
+                0 => String::new(),
+                n => format!(", refined {n} steps"),
+            },
             pred.mesh.positions.len(),
             pred.mesh.faces.len()
         );
-        let sr = rec.sketch_of(&pred.mesh);
-        let sr = match &sr {
-            Ok((v, r)) => Ok((v.as_slice(), *r)),
-            Err(why) => Err(why.as_str()),
-        };
-        let png = crate::preview::preview(&input, &prepared, &pred.mesh, sr, &footer).png();
+        let sketches: Vec<_> =
+            std::iter::once(&pred.mesh).chain(pred.unrefined.as_ref()).map(|m| rec.sketch_of(m)).collect();
+        fn panel(s: &std::result::Result<(Vec<f32>, usize), String>) -> crate::preview::SrPanel<'_> {
+            match s {
+                Ok((v, r)) => Ok((v.as_slice(), *r)),
+                Err(why) => Err(why.as_str()),
+            }
+        }
+        let mut rows = vec![crate::preview::MeshRow { label: "mesh", mesh: &pred.mesh, sr: panel(&sketches[0]) }];
+        if let Some(before) = &pred.unrefined {
+            rows[0].label = "refined";
+            rows.push(crate::preview::MeshRow { label: "before refinement", mesh: before, sr: panel(&sketches[1]) });
+        }
+        let png = crate::preview::preview(&input, &prepared, &rows, &footer).png();
         rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.preview.png")), &png)?;
     }
     if args.save_input {
@@ -134,7 +158,7 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
         },
         ..InflateConfig::default()
     };
-    let rec = args.resolved_method().load(args.model.as_deref(), inflation)?;
+    let rec = crate::refine::load(args.resolved_method(), args.model.as_deref(), args.sr.as_deref(), args.refine, args.refine_config.as_deref(), inflation)?;
     // Drawings are scaled to the training masks' median extent: the model's
     // own record, else the example data's.
     let scfg = SketchConfig {

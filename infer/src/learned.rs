@@ -44,13 +44,16 @@ impl Reconstruct for Learned {
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
         let size = input.sketch.width() as usize;
         let r = self.run.lock().unwrap().reconstruct(input.sketch.as_raw(), input.mask.as_raw(), size)?;
-        Ok(Prediction { mesh: Mesh::new(r.positions, r.faces), normals: r.normals, regions: 1 })
+        Ok(Prediction { mesh: Mesh::new(r.positions, r.faces), normals: r.normals, regions: 1, unrefined: None })
     }
     fn needs_sketch(&self) -> bool {
         true
     }
     fn target_extent(&self) -> Option<f64> {
         self.median_extent
+    }
+    fn sr_run(&self) -> Option<PathBuf> {
+        self.run.lock().unwrap().sr_run.clone()
     }
     fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
         self.run.lock().unwrap().sketch_of(&mesh.positions).map(|v| (v, self.resolution))

@@ -1,7 +1,8 @@
 //! Sketch to mesh for rdsr: any drawing brought into the dataset's form
 //! ([`sketch_input`]), one reconstruction path for every method
 //! ([`reconstruct`]: the Poisson inflation baseline [`inflate`], the
-//! template sphere, the learned model [`learned`]), the evaluation of a
+//! template sphere, the learned model [`learned`]), test-time refinement
+//! of any of them ([`refine`]), the evaluation of a
 //! split ([`eval`], [`report`]) over depth maps and silhouettes
 //! ([`views`]; the metrics are `rdsr_formats::measure`'s), shaded pictures
 //! ([`shading`]) and previews ([`preview`]), and the command-line front
@@ -16,6 +17,7 @@ pub mod mesh_out;
 pub mod outline;
 pub mod preview;
 pub mod reconstruct;
+pub mod refine;
 pub mod report;
 pub mod shading;
 pub mod sketch_input;

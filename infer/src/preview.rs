@@ -4,6 +4,7 @@
 //! (three-quarter, side, top; Lambert shading of the z-buffer,
 //! [`crate::shading::shade`]), and SR-Net's sketch of the mesh's normal
 //! map (the learned path's frozen SR-Net; without one the panel says why).
+//! With `--refine`, a second row shows the mesh before refinement.
 
 use crate::report::sketch_panel;
 use crate::shading::{orbit_camera, shade};
@@ -22,7 +23,7 @@ const TITLE_H: usize = 20;
 const FOOTER_H: usize = 20;
 /// Width of a preview PNG.
 pub const WIDTH: usize = MARGIN + PANELS * (PANEL + MARGIN);
-/// Height of a preview PNG.
+/// Height of a preview PNG with one row of mesh panels.
 pub const HEIGHT: usize = TITLE_H + PANEL + FOOTER_H;
 
 const INK: [u8; 3] = [40, 40, 40];
@@ -87,11 +88,26 @@ fn srnet_panel(why: &str) -> RgbImage {
 /// (`r x r` in [0, 1]) or why there is none.
 pub type SrPanel<'a> = std::result::Result<(&'a [f32], usize), &'a str>;
 
+/// One row of mesh panels: the mesh shaded from four views and SR-Net's
+/// sketch of it.
+pub struct MeshRow<'a> {
+    /// Prefix of the panel titles ("mesh", "before refinement").
+    pub label: &'a str,
+    pub mesh: &'a Mesh,
+    pub sr: SrPanel<'a>,
+}
+
+/// Height of a preview PNG with `rows` rows of mesh panels.
+pub fn height(rows: usize) -> usize {
+    rows.max(1) * (TITLE_H + PANEL) + FOOTER_H
+}
+
 /// The preview of one sketch: `input` as read, `prepared` its dataset
-/// form, `mesh` the reconstruction in the front frame; `footer` goes under
-/// the panels (file name, method, mesh size); `sr` the SR-Net panel.
-pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, sr: SrPanel, footer: &str) -> RgbImage {
-    let mut img = picture(WIDTH, HEIGHT, [255, 255, 255]);
+/// form, then one row per mesh in the front frame (the reconstruction
+/// first; with `--refine`, the mesh before refinement under it); `footer`
+/// goes under the panels (file name, method, mesh size).
+pub fn preview(input: &image::DynamicImage, prepared: &Prepared, rows: &[MeshRow], footer: &str) -> RgbImage {
+    let mut img = picture(WIDTH, height(rows.len()), [255, 255, 255]);
     let (w, h) = prepared.sketch.dimensions();
     let s = PANEL / w.max(h) as usize;
     let size = crate::front::SIZE as u32;
@@ -101,7 +117,7 @@ pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, sr
         ("side (right)", orbit_camera(90.0, 0.0, size)),
         ("top", rdsr_formats::frame::six_cameras(crate::front::DISTANCE, crate::front::FOV_Y_DEG, size, size)[4]),
     ];
-    let mut panels: Vec<(String, RgbImage)> = vec![
+    let inputs: Vec<(String, RgbImage)> = vec![
         ("input".into(), input_panel(input)),
         ("cleaned sketch and silhouette".into(), {
             let small = sketch_panel(prepared.sketch.as_raw(), prepared.mask.as_raw(), w as usize, h as usize);
@@ -110,25 +126,31 @@ pub fn preview(input: &image::DynamicImage, prepared: &Prepared, mesh: &Mesh, sr
             p
         }),
     ];
-    for (name, cam) in &views {
-        let r = shade(mesh, cam, None);
-        let mut p = picture(PANEL, PANEL, [255, 255, 255]);
-        p.blit(&r, 0, 0, (PANEL / r.width() as usize).max(1));
-        panels.push((format!("mesh: {name}"), p));
-    }
-    panels.push((
-        "sr-net sketch of the normal map".into(),
-        match sr {
-            Ok((v, r)) => sketch_probabilities_panel(v, r),
+    for (row, r) in rows.iter().enumerate() {
+        let mut panels: Vec<(usize, String, RgbImage)> = Vec::new();
+        if row == 0 {
+            panels.extend(inputs.iter().cloned().enumerate().map(|(k, (t, p))| (k, t, p)));
+        }
+        for (k, (name, cam)) in views.iter().enumerate() {
+            let shaded = shade(r.mesh, cam, None);
+            let mut p = picture(PANEL, PANEL, [255, 255, 255]);
+            p.blit(&shaded, 0, 0, (PANEL / shaded.width() as usize).max(1));
+            panels.push((2 + k, format!("{}: {name}", r.label), p));
+        }
+        let sr = match r.sr {
+            Ok((v, res)) => sketch_probabilities_panel(v, res),
             Err(why) => srnet_panel(why),
-        },
-    ));
-    for (k, (title, p)) in panels.iter().enumerate() {
-        let x = MARGIN + k * (PANEL + MARGIN);
-        img.text(x, (TITLE_H - text_height(1)) / 2, title, INK, 1);
-        img.fill_rect(x - 1, TITLE_H - 1, PANEL + 2, PANEL + 2, FRAME);
-        img.blit(p, x, TITLE_H, 1);
+        };
+        panels.push((6, format!("{}: sr-net sketch", r.label), sr));
+        let y0 = row * (TITLE_H + PANEL);
+        for (k, title, p) in &panels {
+            let x = MARGIN + k * (PANEL + MARGIN);
+            img.text(x, y0 + (TITLE_H - text_height(1)) / 2, title, INK, 1);
+            img.fill_rect(x - 1, y0 + TITLE_H - 1, PANEL + 2, PANEL + 2, FRAME);
+            img.blit(p, x, y0 + TITLE_H, 1);
+        }
     }
-    img.text(MARGIN, TITLE_H + PANEL + (FOOTER_H - text_height(1)) / 2 + 1, footer, INK, 1);
+    let y = rows.len().max(1) * (TITLE_H + PANEL);
+    img.text(MARGIN, y + (FOOTER_H - text_height(1)) / 2 + 1, footer, INK, 1);
     img
 }

@@ -2,7 +2,7 @@
 //! [`Method`] names how a drawing becomes a mesh, [`Method::load`] gives
 //! its [`Reconstruct`] (the Poisson inflation, the template sphere or a
 //! trained model), and every reconstruction comes back as a
-//! [`Prediction`]. Refinement and the server hang off the same trait.
+//! [`Prediction`]. Refinement ([`crate::refine`]) wraps any of them.
 
 use crate::inflate::{inflate, InflateConfig};
 use crate::learned::Learned;
@@ -63,6 +63,8 @@ pub struct Prediction {
     pub mesh: Mesh,
     pub normals: Vec<DVec3>,
     pub regions: usize,
+    /// The mesh before test-time refinement (`--refine`), when it was refined.
+    pub unrefined: Option<Mesh>,
 }
 
 /// A way to turn a prepared drawing into a mesh. Implementations are
@@ -86,6 +88,14 @@ pub trait Reconstruct: Send + Sync {
     fn sketch_of(&self, _mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
         Err("needs a trained model: --method sdnet --model RUN".to_string())
     }
+    /// The SR-Net run folder it draws with (a learned model's), if any.
+    fn sr_run(&self) -> Option<std::path::PathBuf> {
+        None
+    }
+    /// The steps of test-time refinement after it (`--refine`).
+    fn refine_steps(&self) -> usize {
+        0
+    }
 }
 
 /// Poisson inflation of the silhouette ([`crate::inflate`]).
@@ -97,7 +107,7 @@ impl Reconstruct for Inflation {
     }
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
         let i = inflate(&input.mask, &self.0)?;
-        Ok(Prediction { mesh: i.mesh, normals: i.normals, regions: i.regions })
+        Ok(Prediction { mesh: i.mesh, normals: i.normals, regions: i.regions, unrefined: None })
     }
 }
 
@@ -125,6 +135,6 @@ impl Reconstruct for Sphere {
     }
     fn reconstruct(&self, _input: &Prepared) -> Result<Prediction> {
         let (mesh, normals) = sphere_mesh();
-        Ok(Prediction { mesh, normals, regions: 1 })
+        Ok(Prediction { mesh, normals, regions: 1, unrefined: None })
     }
 }

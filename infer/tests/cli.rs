@@ -179,3 +179,31 @@ fn eval_compare_prints_the_metrics() {
     assert_eq!(v["front"]["mask_iou"].as_f64().unwrap(), 1.0);
     assert!(v["front"]["mean_abs"].as_f64().unwrap() < 1e-12);
 }
+
+/// `--refine N` on the inflation (silhouette and regularisers, no SR-Net):
+/// the mesh is written, the preview has a second row (the mesh before
+/// refinement), and `--sr` without refinement or a missing SR-Net run is
+/// refused with a clear message and nothing written.
+#[test]
+fn refine_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("dog.png");
+    dark_on_white("fourleg-dachshund_l0_v00.sketch.png").save(&src).unwrap();
+    let out = dir.path().join("out");
+    let run = |extra: &[&str], out: &std::path::Path| {
+        Command::new(env!("CARGO_BIN_EXE_rdsr-infer")).arg(&src).arg("--out").arg(out).args(extra).output().unwrap()
+    };
+    let r = run(&["--method", "inflate", "--refine", "5", "--preview"], &out);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(out.join("dog.obj").exists());
+    let img = image::open(out.join("dog.preview.png")).unwrap();
+    assert_eq!(img.height() as usize, rdsr_infer::preview::height(2));
+    let none = dir.path().join("none");
+    let r = run(&["--method", "inflate", "--sr", "runs/sr"], &none);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("give --refine N"), "{}", String::from_utf8_lossy(&r.stderr));
+    let r = run(&["--method", "inflate", "--refine", "5", "--sr", "runs/sr"], &none);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("runs/sr"), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(!none.exists(), "nothing written");
+}

@@ -3,22 +3,28 @@
 # the Princeton four-legs shards (PSB 381-400, dealt 16/2/2 by the prep
 # stage), SR-Net (configs/sr-fourleg.toml) and the mesh generator
 # (configs/sd-fourleg.toml, variant `full`) trained for a fixed number of
-# steps, then `rdsr-eval` of the sphere, the inflation and the learned model
-# on the 216 test samples -> tests/bench/results/fourleg.md (and the eval
-# folders with galleries under $WORK/eval). Resumes: a finished stage is
-# skipped, an interrupted training resumes from its newest checkpoint.
+# steps, then `rdsr-eval` of the sphere, the inflation, the inflation
+# refined, the learned model and the learned model refined on the 216 test
+# samples -> tests/bench/results/fourleg.md, the refinement steps curve ->
+# tests/bench/results/refine.md (and the eval folders with galleries under
+# $WORK/eval), and the model shipped as models/fourleg-cpu (its README.md,
+# the model card, is kept). Resumes: a finished stage is skipped, an
+# interrupted training resumes from its newest checkpoint.
 #
 #   tests/bench/fourleg.sh [PSB_ZIP]
 #
-# SR_STEPS, SD_STEPS, VARIANT, WORK and RESULT override the defaults.
+# SR_STEPS, SD_STEPS, VARIANT, WORK, RESULT, REFINE_RESULT and SHIP override the defaults.
 set -euo pipefail
 ZIP=${1:-../shared/data/MeshsegBenchmark-1.0.zip}
-SR_STEPS=${SR_STEPS:-3000}
-SD_STEPS=${SD_STEPS:-3600}
+SR_STEPS=${SR_STEPS:-2000}
+SD_STEPS=${SD_STEPS:-2400}
 VARIANT=${VARIANT:-full}
 WORK=${WORK:-/tmp/fourleg}
 BIN=target/release
 RESULT=${RESULT:-tests/bench/results/fourleg.md}
+REFINE_RESULT=${REFINE_RESULT:-tests/bench/results/refine.md}
+# Where the trained model is shipped (empty: not shipped).
+SHIP=${SHIP-models/fourleg-cpu}
 [ -f "$ZIP" ] || { echo "fourleg: $ZIP not found (PSB=<MeshsegBenchmark-1.0.zip>)" >&2; exit 2; }
 t0=$(date +%s)
 make --no-print-directory bins
@@ -33,36 +39,92 @@ t2=$(date +%s)
 $BIN/rdsr-train sd --config configs/sd-fourleg.toml --shards "$SHARDS" --sr "$WORK/runs/sr" \
   --out "$WORK/runs/sd-$VARIANT" --variant "$VARIANT" --steps "$SD_STEPS" --resume --quiet
 t3=$(date +%s)
-for m in sphere inflate; do
-  [ -s "$WORK/eval/$m/samples.csv" ] || \
-    $BIN/rdsr-eval --shards "$SHARDS" --split test --method $m --points 2000 --quiet --out "$WORK/eval/$m"
-done
-$BIN/rdsr-eval --shards "$SHARDS" --split test --method sdnet --model "$WORK/runs/sd-$VARIANT" \
-  --points 2000 --quiet --out "$WORK/eval/sdnet"
+# The five methods on the 216 test samples: the baselines, the inflation
+# refined through the front view with this SR-Net, and the learned model
+# without and with its default refinement.
+ev() { # ev <folder> <args...>: one rdsr-eval, skipped when its samples.csv is there
+  local out="$WORK/eval/$1"; shift
+  [ -s "$out/samples.csv" ] || $BIN/rdsr-eval --shards "$SHARDS" --split test --points 2000 --quiet --out "$out" "$@"
+}
+ev sphere --method sphere
+ev inflate --method inflate
+ev inflate-refine --method inflate --refine 50 --sr "$WORK/runs/sr"
+ev sdnet --method sdnet --model "$WORK/runs/sd-$VARIANT" --refine 0
+ev sdnet-refine --method sdnet --model "$WORK/runs/sd-$VARIANT"
 t4=$(date +%s)
-python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" > "$RESULT" <<'PY'
+# The refinement steps curve on every 4th test sample (54).
+for n in 0 25 50 100 200; do
+  c="$WORK/eval/refine-curve/$n"
+  if [ ! -s "$c/samples.csv" ]; then
+    s0=$(date +%s.%N)
+    ev "refine-curve/$n" --method sdnet --model "$WORK/runs/sd-$VARIANT" --refine $n --every 4 --threads 2
+    awk -v a="$s0" -v b="$(date +%s.%N)" 'BEGIN { print b - a }' > "$c/wall_seconds"
+  fi
+done
+t5=$(date +%s)
+# The shipped model: the mesh generator's newest checkpoint (weights and
+# state, no optimiser) with its config, run record, curves and its SR-Net.
+if [ -n "$SHIP" ]; then
+  ship() { # ship <run> <dest>
+    local step; step=$(cat "$1/checkpoints/latest")
+    mkdir -p "$2/checkpoints/$step"
+    cp "$1"/{config.toml,run.json,metrics.csv,loss.png} "$2/"
+    cp "$1/checkpoints/$step"/{model.bpk,state.json} "$2/checkpoints/$step/"
+    echo "$step" > "$2/checkpoints/latest"
+  }
+  rm -rf "$SHIP.tmp"
+  ship "$WORK/runs/sd-$VARIANT" "$SHIP.tmp"
+  ship "$WORK/runs/sr" "$SHIP.tmp/sr"
+  if [ -f "$SHIP/README.md" ]; then cp "$SHIP/README.md" "$SHIP.tmp/"; fi
+  rm -rf "$SHIP"; mv "$SHIP.tmp" "$SHIP"
+fi
+python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" > "$RESULT" <<'PY'
 import csv, datetime, os, statistics, sys
 work, variant = sys.argv[1], sys.argv[2]
-sr_steps, sd_steps, t_data, t_sr, t_sd, t_eval = map(int, sys.argv[3:])
+sr_steps, sd_steps, t_data, t_sr, t_sd, t_eval, t_curve = map(int, sys.argv[3:10])
+refine_result = sys.argv[10]
 cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+
+def rows(folder):
+    p = f"{work}/eval/{folder}/samples.csv"
+    return list(csv.DictReader(open(p))) if os.path.exists(p) else None
+
+def mean(rs, k):
+    v = [float(r[k]) for r in rs if r[k] not in ("", "NaN", "nan")]
+    return statistics.fmean(v) if v else float("nan")
+
+def line(name, rs):
+    return (f"| {name} | {mean(rs, 'depth_error'):.4f} | {mean(rs, 'mask_iou'):.3f} | {mean(rs, 'normal_distance_deg'):.1f} "
+            f"| {mean(rs, 'chamfer_l2'):.4f} | {mean(rs, 'fscore_0.01'):.3f} | {mean(rs, 'fscore_0.02'):.3f} | {mean(rs, 'iou_mean'):.3f} |")
+
+HEAD = ("| method | depth error | mask IoU | normal distance, deg | Chamfer-L2 | F@1% | F@2% | six-view IoU |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|")
 print("# Four-legs at CPU scale: the learned model against the sphere and the inflation\n")
 print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `tests/bench/fourleg.sh` (`make fourleg`).")
 print("Princeton four-legs (PSB 381-400, 16/2/2 objects, 108 samples each); `rdsr-eval` on the 216 test samples")
-print("(2000 points a surface; six-view IoU from the hard silhouettes of the meshes).")
+print("(2000 points a surface; the mask and six-view IoUs from the hard silhouettes of the meshes).")
 print(f"SR-Net: `configs/sr-fourleg.toml`, {sr_steps} steps; mesh generator: `configs/sd-fourleg.toml`, variant `{variant}`,")
 print(f"{sd_steps} steps. Wall clock: data {t_data / 60:.1f} min, SR-Net {t_sr / 60:.1f} min, mesh generator {t_sd / 60:.1f} min,")
-print(f"evaluation {t_eval / 60:.1f} min; training together {(t_sr + t_sd) / 60:.0f} min (budget: 120).\n")
-print("| method | depth error | mask IoU | normal distance, deg | Chamfer-L2 | F@1% | F@2% | six-view IoU |")
-print("|---|---:|---:|---:|---:|---:|---:|---:|")
-for m in ["sphere", "inflate", "sdnet"]:
-    p = f"{work}/eval/{m}/samples.csv"
-    if not os.path.exists(p):
-        continue
-    rows = list(csv.DictReader(open(p)))
-    f = lambda k: statistics.fmean(float(r[k]) for r in rows if r[k] not in ("", "NaN", "nan"))
-    print(f"| {m} | {f('depth_error'):.4f} | {f('mask_iou'):.3f} | {f('normal_distance_deg'):.1f} | {f('chamfer_l2'):.4f} "
-          f"| {f('fscore_0.01'):.3f} | {f('fscore_0.02'):.3f} | {f('iou_mean'):.3f} |")
+print(f"evaluation {t_eval / 60:.1f} min, refinement curve {t_curve / 60:.1f} min; training together {(t_sr + t_sd) / 60:.0f} min (budget: 120).\n")
+print(HEAD)
+names = [("sphere", "sphere"), ("inflate", "inflate"), ("inflate + refine 50 (this SR-Net)", "inflate-refine"),
+         ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 50 steps)", "sdnet-refine")]
+for name, folder in names:
+    rs = rows(folder)
+    if rs:
+        print(line(name, rs))
 print("| paper, full (128x128, 800 epochs, 8 V100s) | 0.014 | | 8.7 | | | | |")
 print("\nMeans over the test samples (each eval folder's report.md has medians, per-sample rows and a gallery).")
+with open(refine_result, "w") as f:
+    print("# Test-time refinement: the metrics against the number of steps\n", file=f)
+    print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `tests/bench/fourleg.sh`: the four-legs model", file=f)
+    print(f"(`configs/sd-fourleg.toml`, {sd_steps} steps) on every 4th four-legs test sample (54), `rdsr-eval --refine N`", file=f)
+    print("(2 threads). Seconds are per sample, the whole evaluation included (reconstruction, refinement, metrics).\n", file=f)
+    print(HEAD.replace("| method |", "| steps |").replace("six-view IoU |\n", "six-view IoU | s/sample |\n") + "---:|", file=f)
+    for n in [0, 25, 50, 100, 200]:
+        rs = rows(f"refine-curve/{n}")
+        if rs:
+            sec = float(open(f"{work}/eval/refine-curve/{n}/wall_seconds").read()) / len(rs)
+            print(line(str(n), rs) + f" {sec:.2f} |", file=f)
 PY
-cat "$RESULT"
+cat "$RESULT" "$REFINE_RESULT"

@@ -78,10 +78,10 @@ pub struct FitSummary {
     pub median_step_ms: f64,
 }
 
-/// The vertex offsets being optimised.
+/// The vertex offsets being optimised (here and by [`crate::refine`]).
 #[derive(Module, Debug)]
-struct Offsets {
-    delta: Param<Tensor<3>>,
+pub(crate) struct Offsets {
+    pub(crate) delta: Param<Tensor<3>>,
 }
 
 /// The decoded sample of `key` from the shards listed in `manifest.json`.

@@ -6,7 +6,7 @@
 //! layout ([`tasks`]: SR-Net and the mesh generator), validation metrics
 //! ([`metrics`]), the differentiable renderer as Burn ops ([`render`], over
 //! [`hostop`]), the template sphere ([`template`]), `rdsr-train fit`
-//! ([`fit`]), the benchmarks ([`bench`]) and the plots ([`plot`]).
+//! ([`fit`]), test-time refinement ([`refine`]), the benchmarks ([`bench`]) and the plots ([`plot`]).
 
 pub mod backend;
 pub mod batch;
@@ -20,6 +20,7 @@ pub mod losses;
 pub mod metrics;
 pub mod nets;
 pub mod plot;
+pub mod refine;
 pub mod render;
 pub mod tasks;
 pub mod template;

@@ -25,15 +25,30 @@ impl Template {
     pub fn icosphere(level: u32, radius: f64) -> Self {
         let m = rdsr_data::icosphere::icosphere(level);
         let positions = m.positions.iter().map(|p| (*p * radius).as_vec3().to_array()).collect();
-        let mut edges: Vec<[u32; 2]> = m
-            .faces
-            .iter()
-            .flat_map(|f| (0..3).map(move |k| [f[k].min(f[(k + 1) % 3]), f[k].max(f[(k + 1) % 3])]))
-            .collect();
-        edges.sort_unstable();
-        edges.dedup();
+        let edges = edges_of(&m.faces);
         let face_pairs = face_pairs(&m.faces, &edges);
+        assert_eq!(face_pairs.len(), edges.len(), "the icosphere is a closed manifold");
         Self { positions, faces: m.faces, edges, face_pairs, radius }
+    }
+
+    /// Any triangle mesh as a template (refinement's regularisers on its
+    /// own topology): an index past the vertices is refused; the normal
+    /// consistency pairs are the edges with exactly two faces.
+    pub fn from_mesh(positions: &[glam::DVec3], faces: &[[u32; 3]]) -> Result<Self, String> {
+        if positions.is_empty() || faces.is_empty() {
+            return Err("the mesh is empty".to_string());
+        }
+        if let Some((f, i)) = faces
+            .iter()
+            .enumerate()
+            .find_map(|(f, t)| t.iter().find(|&&i| i as usize >= positions.len()).map(|&i| (f, i)))
+        {
+            return Err(format!("face {f} refers to vertex {i}, but the mesh has {}", positions.len()));
+        }
+        let edges = edges_of(faces);
+        let face_pairs = face_pairs(faces, &edges);
+        let positions = positions.iter().map(|p| p.as_vec3().to_array()).collect();
+        Ok(Self { positions, faces: faces.to_vec(), edges, face_pairs, radius: 0.0 })
     }
 
     pub fn vertex_count(&self) -> usize {
@@ -84,7 +99,19 @@ pub struct TemplateTensors {
     inv_degree: Tensor<3>,
 }
 
-/// The two faces on each edge of a closed manifold mesh, in edge order.
+/// The undirected edges of `faces`, each once (a < b), sorted.
+fn edges_of(faces: &[[u32; 3]]) -> Vec<[u32; 2]> {
+    let mut edges: Vec<[u32; 2]> = faces
+        .iter()
+        .flat_map(|f| (0..3).map(move |k| [f[k].min(f[(k + 1) % 3]), f[k].max(f[(k + 1) % 3])]))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    edges
+}
+
+/// The two faces on each edge that has exactly two, in edge order (on a
+/// closed manifold mesh, every edge).
 fn face_pairs(faces: &[[u32; 3]], edges: &[[u32; 2]]) -> Vec<[u32; 2]> {
     let mut on_edge: std::collections::BTreeMap<[u32; 2], Vec<u32>> = std::collections::BTreeMap::new();
     for (f, t) in faces.iter().enumerate() {
@@ -95,10 +122,9 @@ fn face_pairs(faces: &[[u32; 3]], edges: &[[u32; 2]]) -> Vec<[u32; 2]> {
     }
     edges
         .iter()
-        .map(|e| {
-            let f = &on_edge[e];
-            assert_eq!(f.len(), 2, "the template is a closed manifold");
-            [f[0], f[1]]
+        .filter_map(|e| match on_edge[e].as_slice() {
+            &[a, b] => Some([a, b]),
+            _ => None,
         })
         .collect()
 }

@@ -25,6 +25,8 @@ pub struct SdRun {
     /// The frozen SR-Net it was trained with (its run folder as `run.json`
     /// records it), or why it could not be loaded.
     pub sr: std::result::Result<SrNet, String>,
+    /// The folder of that SR-Net run (`<run>/sr` in a shipped model).
+    pub sr_run: Option<std::path::PathBuf>,
 }
 
 /// A mesh in the front camera's frame with its unit vertex normals.
@@ -65,8 +67,7 @@ impl SdRun {
         if positions.len() != nv {
             return Err(format!("the mesh has {} vertices, the template {nv}", positions.len()));
         }
-        let xyz: Vec<f32> = positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-        let verts = Tensor::<3>::from_data(TensorData::new(xyz, [1, nv, 3]), &self.device());
+        let verts = crate::refine::positions_tensor(positions, &self.device());
         let front = self.ctx.renderer.front(verts).map_err(|e| e.to_string())?;
         to_host(channel(&sr.forward(front.normal), SKETCH)).map_err(|e| e.to_string())
     }
@@ -114,11 +115,12 @@ pub fn load_run(run: &Path, device: &Device) -> Result<SdRun> {
     } else {
         info["provenance"]["sr"]["run"].as_str().map(str::to_string)
     };
-    let sr = match sr_run {
-        Some(p) => crate::tasks::sr::load_run_on(Path::new(&p), device)
+    let sr = match &sr_run {
+        Some(p) => crate::tasks::sr::load_run_on(Path::new(p), device)
             .map(|(_, m)| m.valid())
             .map_err(|e| format!("the SR-Net run {p} of run.json: {e}")),
         None => Err("the run has no SR-Net".to_string()),
     };
-    Ok(SdRun { config, model, ctx, median_extent, info, sr })
+    let sr_run = sr_run.map(std::path::PathBuf::from);
+    Ok(SdRun { config, model, ctx, median_extent, info, sr, sr_run })
 }

@@ -1,0 +1,91 @@
+//! `--refine N`: any [`Reconstruct`] followed by N steps of test-time
+//! refinement through the front view ([`rdsr_train::refine`]): the
+//! antialiased front silhouette against the drawing's mask, the frozen
+//! SR-Net's sketch of the mesh against the drawing (Eq. 9) when there is an
+//! SR-Net (a learned model's own, or `--sr RUN`), and Eq. 12-14.
+
+use crate::reconstruct::{Method, Prediction, Reconstruct};
+use crate::sketch_input::Prepared;
+use anyhow::{Context as _, Result};
+use rdsr_formats::Mesh;
+use rdsr_train::refine::{RefineConfig, Refiner};
+use std::path::{Path, PathBuf};
+
+/// A reconstruction refined by a [`Refiner`].
+pub struct Refined {
+    inner: Box<dyn Reconstruct>,
+    refiner: Refiner,
+}
+
+/// The steps of `--refine` when it is not given: [`rdsr_train::refine::DEFAULT_STEPS`]
+/// for a learned model, none for the baselines.
+pub fn default_steps(method: Method) -> usize {
+    match method {
+        Method::Sdnet => rdsr_train::refine::DEFAULT_STEPS,
+        Method::Inflate | Method::Sphere => 0,
+    }
+}
+
+/// The reconstructor of `method` (see [`Method::load`]) refined by
+/// `refine` steps (default [`default_steps`]) with the SR-Net `sr`.
+pub fn load(
+    method: Method,
+    model: Option<&Path>,
+    sr: Option<&Path>,
+    refine: Option<usize>,
+    config: Option<&Path>,
+    inflation: crate::inflate::InflateConfig,
+) -> Result<Box<dyn Reconstruct>> {
+    let config = match config {
+        Some(p) => RefineConfig::read(p)?,
+        None => RefineConfig::default(),
+    };
+    let steps = refine.unwrap_or(default_steps(method));
+    if sr.is_some() && steps == 0 {
+        anyhow::bail!("--sr is the SR-Net of refinement: give --refine N (N > 0) with it");
+    }
+    wrap(method.load(model, inflation)?, RefineConfig { steps, ..config }, sr)
+}
+
+/// `rec` refined by `config` (itself when its `steps` is 0). The SR-Net
+/// of the sketch term is `sr`, else the learned model's own; without
+/// either, the silhouette and the regularisers alone refine it.
+pub fn wrap(rec: Box<dyn Reconstruct>, config: RefineConfig, sr: Option<&Path>) -> Result<Box<dyn Reconstruct>> {
+    if config.steps == 0 {
+        return Ok(rec);
+    }
+    let sr: Option<PathBuf> = sr.map(Path::to_path_buf).or_else(|| rec.sr_run());
+    let refiner = Refiner::new(config, sr.as_deref())?;
+    Ok(Box::new(Refined { inner: rec, refiner }))
+}
+
+impl Reconstruct for Refined {
+    fn method(&self) -> Method {
+        self.inner.method()
+    }
+    fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
+        let p = self.inner.reconstruct(input)?;
+        let size = input.mask.width() as usize;
+        let r = self
+            .refiner
+            .refine(&p.mesh.positions, &p.mesh.faces, input.sketch.as_raw(), input.mask.as_raw(), size)
+            .with_context(|| format!("refining the {} mesh", self.inner.method().name()))?;
+        let mesh = Mesh::new(r.positions, p.mesh.faces.clone());
+        Ok(Prediction { mesh, normals: r.normals, regions: p.regions, unrefined: Some(p.mesh) })
+    }
+    fn needs_sketch(&self) -> bool {
+        self.inner.needs_sketch() || self.refiner.uses_sketch()
+    }
+    fn target_extent(&self) -> Option<f64> {
+        self.inner.target_extent()
+    }
+    fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
+        self.inner.sketch_of(mesh)
+    }
+    fn sr_run(&self) -> Option<PathBuf> {
+        self.refiner.sr_run.clone()
+    }
+    fn refine_steps(&self) -> usize {
+        self.refiner.config.steps
+    }
+}

@@ -1,0 +1,214 @@
+//! Test-time refinement (issue 16, part 3; DESIGN.md section 6): a
+//! predicted mesh's vertices moved by Adam against what is known at
+//! inference, the front view alone. The terms are those of training
+//! (Eq. 6-14) restricted to that view:
+//! * the IoU loss of the antialiased front silhouette against the
+//!   drawing's mask (no size bias: `npr/src/render/antialias.rs`);
+//! * Eq. 9: the frozen SR-Net's sketch of the mesh's front normal map
+//!   against the drawing, on the inner mask m' (the drawing's mask and the
+//!   mesh's own, each eroded by a pixel), when an SR-Net is given;
+//! * Eq. 12-14 on the mesh's own topology.
+//!
+//! Eq. 10-11 (the perceptual term on the line mask m) are left out: the CPU
+//! presets have no VGG16 weights (`vgg_weights = ""`), and random frozen
+//! features would pull the mesh towards an arbitrary image statistic.
+//! Sketch2Mesh (Guillard et al. 2021) refines against silhouettes alone;
+//! the learned sketch renderer is what adds the inner strokes.
+
+use crate::engine::{points, to_host};
+use crate::fit::Offsets;
+use crate::losses::regular::{edge_length2, laplacian_l1, normal_consistency};
+use crate::losses::sd::{inner_mask, mask_tensor, masked_l1_image_mean, weighted_iou_loss};
+use crate::losses::sr::channel;
+use crate::nets::unet::{SrNet, SKETCH};
+use crate::render::{vertex_normals, Renderer};
+use crate::tasks::sd::{CAMERA_DISTANCE, FOV_Y_DEG};
+use crate::template::Template;
+use anyhow::{anyhow, bail, Result};
+use burn::module::{Module, Param};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use glam::DVec3;
+use rdsr_formats::frame::six_cameras;
+use rdsr_npr::render::soft::SoftConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// What refinement does. The weights are the paper's (DESIGN.md section 6:
+/// the sketch term x 10, Laplacian x 5, edge length x 0.2, normal
+/// consistency x 0.3) against the silhouette's IoU loss x 1.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RefineConfig {
+    /// Adam steps (0: no refinement).
+    pub steps: usize,
+    pub learning_rate: f64,
+    /// Pixels of the front silhouette (square); the input's size must be a multiple.
+    pub silhouette_resolution: usize,
+    pub silhouette_weight: f64,
+    pub sketch_weight: f64,
+    pub laplacian_weight: f64,
+    pub edge_weight: f64,
+    pub normal_weight: f64,
+    /// Eq. 12-13 on the displacement from the starting mesh (a smooth
+    /// deformation that keeps the prediction's own detail) instead of on
+    /// the mesh (which also smooths and shrinks what it was given).
+    pub regularise_displacement: bool,
+}
+
+/// The default number of steps of `--refine` with `--method sdnet`
+/// (`tests/bench/results/refine.md` has the metrics against N).
+pub const DEFAULT_STEPS: usize = 50;
+
+impl Default for RefineConfig {
+    fn default() -> Self {
+        Self {
+            steps: DEFAULT_STEPS,
+            learning_rate: 2e-3,
+            silhouette_resolution: 128,
+            silhouette_weight: 1.0,
+            sketch_weight: 10.0,
+            laplacian_weight: 5.0,
+            edge_weight: 0.2,
+            normal_weight: 0.3,
+            regularise_displacement: true,
+        }
+    }
+}
+
+impl RefineConfig {
+    /// The config of a TOML file (`--refine-config`): any of the fields,
+    /// the others at their defaults; an unknown key is an error.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))
+    }
+}
+
+/// A refined mesh: the new positions (same faces), their unit vertex
+/// normals, and the loss before each step and after the last.
+pub struct Refined {
+    pub positions: Vec<DVec3>,
+    pub normals: Vec<DVec3>,
+    pub losses: Vec<f64>,
+}
+
+/// The frozen SR-Net of the sketch term, on the refiner's autodiff device.
+struct Sketcher {
+    net: SrNet,
+    resolution: usize,
+}
+
+/// A refiner: its config, the autodiff device and the optional SR-Net.
+pub struct Refiner {
+    pub config: RefineConfig,
+    device: Device,
+    sketcher: Option<Sketcher>,
+    /// The SR-Net run folder of the sketch term.
+    pub sr_run: Option<PathBuf>,
+}
+
+impl Refiner {
+    /// A refiner on Burn's CPU backend with autodiff; `sr_run` (an
+    /// `rdsr-train sr` run folder) adds the sketch term.
+    pub fn new(config: RefineConfig, sr_run: Option<&Path>) -> Result<Self> {
+        if config.silhouette_resolution == 0 || !(config.learning_rate > 0.0) {
+            bail!("refinement needs a silhouette resolution > 0 and a learning rate > 0");
+        }
+        let device = crate::backend::Backend::Flex.device().autodiff();
+        let sketcher = match sr_run {
+            Some(run) => {
+                let (cfg, net) = crate::tasks::sr::load_run_on(run, &device)
+                    .map_err(|e| anyhow!("the SR-Net of --refine ({}): {e:#}", run.display()))?;
+                // Frozen: BatchNorm uses its running statistics, and no
+                // parameter takes a gradient; the activations still carry one.
+                Some(Sketcher { net: net.freeze(), resolution: cfg.model.resolution })
+            }
+            None => None,
+        };
+        Ok(Self { config, device, sketcher, sr_run: sr_run.map(Path::to_path_buf) })
+    }
+
+    /// Whether the sketch term is on (the drawing's strokes are read).
+    pub fn uses_sketch(&self) -> bool {
+        self.sketcher.is_some()
+    }
+
+    /// Refines a mesh in the front camera's frame against a drawing's
+    /// sketch and mask (`size x size` L8, 255 = line / object).
+    pub fn refine(
+        &self,
+        positions: &[DVec3],
+        faces: &[[u32; 3]],
+        sketch: &[u8],
+        mask: &[u8],
+        size: usize,
+    ) -> Result<Refined> {
+        let c = &self.config;
+        let rs = c.silhouette_resolution;
+        let rk = self.sketcher.as_ref().map_or(rs, |s| s.resolution);
+        if sketch.len() != size * size || mask.len() != size * size {
+            bail!("the sketch and mask must be {size}x{size}");
+        }
+        if !size.is_multiple_of(rs) || !size.is_multiple_of(rk) {
+            bail!("the input's {size}x{size} is not a multiple of the refinement's {rs}x{rs} or SR-Net's {rk}x{rk}");
+        }
+        let template = Template::from_mesh(positions, faces).map_err(|e| anyhow!("refinement: {e}"))?;
+        let ad = &self.device;
+        let nv = template.vertex_count();
+        let front = |r: usize| six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, r as u32, r as u32)[0].clone();
+        let soft = SoftConfig::default();
+        let renderer = Renderer::new(nv, template.faces.clone(), &[front(rs)], &front(rk), soft, ad)?;
+        let topo = template.topology(ad);
+        let base = template.tensor(ad);
+        let target_mask = mask_tensor(crate::data::reduce_l8(mask, size, rs, false), 1, rs, ad);
+        let sketch_target = self.sketcher.as_ref().map(|s| {
+            let r = s.resolution;
+            let m = crate::data::reduce_l8(mask, size, r, false);
+            let inner = inner_mask(&m, r);
+            (mask_tensor(crate::data::reduce_l8(sketch, size, r, true), 1, r, ad), inner)
+        });
+        let mut model = Offsets { delta: Param::from_tensor(Tensor::zeros([1, nv, 3], ad)) };
+        let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+        let mut losses = Vec::with_capacity(c.steps + 1);
+        for step in 0..=c.steps {
+            let verts = base.clone() + model.delta.val();
+            let sil = renderer.silhouettes(verts.clone())?;
+            let mut loss = weighted_iou_loss(sil, target_mask.clone(), None).mul_scalar(c.silhouette_weight);
+            if let (Some(s), Some((target, inner))) = (&self.sketcher, &sketch_target) {
+                let f = renderer.front(verts.clone())?;
+                let r = s.resolution;
+                // m': both masks eroded by a pixel (Eq. 9), as in training.
+                let own = inner_mask(&to_host(f.mask)?, r);
+                let m: Vec<f32> = inner.iter().zip(&own).map(|(a, b)| a * b).collect();
+                let drawn = channel(&s.net.forward(f.normal), SKETCH);
+                let term = masked_l1_image_mean(drawn, target.clone(), mask_tensor(m, 1, r, ad));
+                loss = loss + term.mul_scalar(c.sketch_weight);
+            }
+            let smooth = if c.regularise_displacement { model.delta.val() } else { verts.clone() };
+            loss = loss
+                + laplacian_l1(&topo, smooth.clone()).mul_scalar(c.laplacian_weight)
+                + edge_length2(&topo, smooth).mul_scalar(c.edge_weight)
+                + normal_consistency(&topo, verts).mul_scalar(c.normal_weight);
+            let value = loss.clone().into_scalar::<f32>() as f64;
+            if !value.is_finite() {
+                bail!("refinement: the loss is {value} at step {step}");
+            }
+            losses.push(value);
+            if step == c.steps {
+                break;
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(c.learning_rate, model, grads);
+        }
+        let verts = base + model.delta.val();
+        let normals = vertex_normals(verts.clone(), &topo.corners);
+        Ok(Refined { positions: points(&to_host(verts)?), normals: points(&to_host(normals)?), losses })
+    }
+}
+
+/// A tensor of host vertex positions `[1, V, 3]` (f32).
+pub fn positions_tensor(positions: &[DVec3], device: &Device) -> Tensor<3> {
+    let xyz: Vec<f32> = positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    Tensor::from_data(TensorData::new(xyz, [1, positions.len(), 3]), device)
+}
