@@ -138,8 +138,11 @@ train-sd: train-sr
 
 # The four-legs model at CPU scale (about 2 hours on 2 cores): the Princeton
 # four-legs shards, SR-Net and the mesh generator with their four-legs
-# presets, and the sphere, the inflation and the learned model on the test
-# split -> tests/bench/results/fourleg.md (work folder /tmp/fourleg).
+# presets, then the sphere, the inflation (plain and refined) and the
+# learned model (plain and refined) on the test split ->
+# tests/bench/results/fourleg.md, the refinement steps curve ->
+# tests/bench/results/refine.md, and the model shipped as
+# models/fourleg-cpu (work folder /tmp/fourleg; SHIP= to keep the shipped one).
 PSB ?= ../shared/data/MeshsegBenchmark-1.0.zip
 fourleg: bins
 	tests/bench/fourleg.sh "$(PSB)"

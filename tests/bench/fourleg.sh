@@ -17,7 +17,7 @@
 set -euo pipefail
 ZIP=${1:-../shared/data/MeshsegBenchmark-1.0.zip}
 SR_STEPS=${SR_STEPS:-2000}
-SD_STEPS=${SD_STEPS:-2400}
+SD_STEPS=${SD_STEPS:-3000}
 VARIANT=${VARIANT:-full}
 WORK=${WORK:-/tmp/fourleg}
 BIN=target/release

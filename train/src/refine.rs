@@ -64,7 +64,7 @@ impl Default for RefineConfig {
     fn default() -> Self {
         Self {
             steps: DEFAULT_STEPS,
-            learning_rate: 2e-3,
+            learning_rate: 5e-3,
             silhouette_resolution: 128,
             silhouette_weight: 1.0,
             sketch_weight: 10.0,

@@ -255,7 +255,7 @@ impl<'a, T: Task> Session<'a, T> {
 
         let (git_revision, git_dirty) = git_revision();
         let config = task.config_json();
-        let info = RunInfo {
+        let mut info = RunInfo {
             generator: rdsr_formats::meta::Generator::new("rdsr-train"),
             task: name.into(),
             config_sha256: json_sha256(&config),
@@ -284,10 +284,20 @@ impl<'a, T: Task> Session<'a, T> {
                     &std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?,
                 )
                 .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
-                check_resumable(&old, &info, o)?;
+                let relength = check_resumable(&old, &info, o)?;
                 model = checkpoint::load_model(&dir, model)?;
                 optim = checkpoint::load_optimizer(&dir, optim)?;
-                checkpoint::load_state(&dir)?
+                let state = checkpoint::load_state(&dir)?;
+                if relength {
+                    // The record says how long the run was trained, and from where.
+                    let (was, now) = (&old.config["train"]["steps"], &info.config["train"]["steps"]);
+                    let line = format!("resumed at step {} with train.steps {now} (was {was})", state.step);
+                    eprintln!("rdsr-train {name}: {line}");
+                    info.warnings = old.warnings.iter().cloned().chain([line]).collect();
+                    write_json_atomic(&info_path, &info)?;
+                    write_atomic(&o.out.join("config.toml"), task.config_toml()?.as_bytes())?;
+                }
+                state
             }
             (resume, None) => {
                 if resume {
@@ -506,12 +516,27 @@ impl<'a, T: Task> Session<'a, T> {
     }
 }
 
-/// Refuses to resume a run of another task, config or shards.
-fn check_resumable(old: &RunInfo, new: &RunInfo, o: &RunOptions) -> Result<()> {
+/// The config without the run's length (`train.steps`, `train.epochs`):
+/// what must match for a run to be resumed.
+fn without_length(config: &serde_json::Value) -> serde_json::Value {
+    let mut c = config.clone();
+    if let Some(t) = c.get_mut("train").and_then(|t| t.as_object_mut()) {
+        t.remove("steps");
+        t.remove("epochs");
+    }
+    c
+}
+
+/// Refuses to resume a run of another task, config or shards. Only the
+/// run's length may change (`--steps`): the learning-rate schedule is then
+/// that of the new length from the step it resumes at. Returns whether it
+/// changed.
+fn check_resumable(old: &RunInfo, new: &RunInfo, o: &RunOptions) -> Result<bool> {
     if old.task != new.task {
         bail!("{}: the run is an `rdsr-train {}` run, not `{}`", o.out.display(), old.task, new.task);
     }
-    if old.config_sha256 != new.config_sha256 {
+    let length_only = old.config_sha256 != new.config_sha256 && without_length(&old.config) == without_length(&new.config);
+    if old.config_sha256 != new.config_sha256 && !length_only {
         bail!(
             "{}: the run was trained with another config; resume it with the config in its config.toml",
             o.out.display()
@@ -520,5 +545,5 @@ fn check_resumable(old: &RunInfo, new: &RunInfo, o: &RunOptions) -> Result<()> {
     if old.manifest_sha256 != new.manifest_sha256 {
         bail!("{}: the shards' manifest changed since the run started ({})", o.out.display(), o.shards.display());
     }
-    Ok(())
+    Ok(length_only)
 }
