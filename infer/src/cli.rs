@@ -28,18 +28,8 @@ pub struct InferArgs {
     /// `rdsr-train sd` run folder or shipped model (e.g. models/fourleg-cpu); implies --method sdnet.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Steps of test-time refinement through the front view (default:
-    /// 50 with --method sdnet, 0 otherwise; 0 turns it off).
-    #[arg(long)]
-    pub refine: Option<usize>,
-    /// Refinement's learning rate, resolution and weights (TOML; the keys of
-    /// `rdsr_train::refine::RefineConfig`, the others at their defaults).
-    #[arg(long)]
-    pub refine_config: Option<PathBuf>,
-    /// The SR-Net run of refinement's sketch term (default: the model's own;
-    /// e.g. `--method inflate --refine 50 --sr models/fourleg-cpu/sr`).
-    #[arg(long)]
-    pub sr: Option<PathBuf>,
+    #[command(flatten)]
+    pub refinement: crate::refine::RefineArgs,
     /// Silhouette to use instead of flooding the strokes (same size as the sketch; one sketch only).
     #[arg(long)]
     pub mask: Option<PathBuf>,
@@ -158,7 +148,7 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
         },
         ..InflateConfig::default()
     };
-    let rec = crate::refine::load(args.resolved_method(), args.model.as_deref(), args.sr.as_deref(), args.refine, args.refine_config.as_deref(), inflation)?;
+    let rec = crate::refine::load(args.resolved_method(), args.model.as_deref(), &args.refinement, inflation)?;
     // Drawings are scaled to the training masks' median extent: the model's
     // own record, else the example data's.
     let scfg = SketchConfig {

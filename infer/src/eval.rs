@@ -56,16 +56,8 @@ pub struct EvalArgs {
     /// `rdsr-train sd` run folder (with --method sdnet).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Steps of test-time refinement (default: 50 with --method sdnet, 0 otherwise).
-    #[arg(long)]
-    pub refine: Option<usize>,
-    /// Refinement's learning rate, resolution and weights (TOML; the keys of
-    /// `rdsr_train::refine::RefineConfig`, the others at their defaults).
-    #[arg(long)]
-    pub refine_config: Option<PathBuf>,
-    /// The SR-Net run of refinement's sketch term (default: the model's own).
-    #[arg(long)]
-    pub sr: Option<PathBuf>,
+    #[command(flatten)]
+    pub refinement: crate::refine::RefineArgs,
     /// Output folder (`OUT/eval/<name>`).
     #[arg(long)]
     pub out: PathBuf,
@@ -106,9 +98,7 @@ impl EvalArgs {
             split: split.into(),
             method,
             model: None,
-            refine: None,
-            refine_config: None,
-            sr: None,
+            refinement: Default::default(),
             out: out.into(),
             save_meshes: false,
             categories: Vec::new(),
@@ -373,7 +363,7 @@ pub fn gallery_picks(results: &[SampleResult]) -> Vec<(&'static str, usize)> {
 /// Runs the evaluation and returns what it found (writes only `--save-meshes`' meshes).
 pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
     let rec =
-        crate::refine::load(args.method, args.model.as_deref(), args.sr.as_deref(), args.refine, args.refine_config.as_deref(), InflateConfig::default())?;
+        crate::refine::load(args.method, args.model.as_deref(), &args.refinement, InflateConfig::default())?;
     if args.points == 0 {
         bail!("--points must be at least 1");
     }

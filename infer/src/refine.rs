@@ -26,25 +26,40 @@ pub fn default_steps(method: Method) -> usize {
     }
 }
 
-/// The reconstructor of `method` (see [`Method::load`]) refined by
-/// `refine` steps (default [`default_steps`]) with the SR-Net `sr`.
+/// The refinement options of `rdsr-infer` and `rdsr-eval`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RefineArgs {
+    /// Steps of test-time refinement through the front view (default:
+    /// 50 with --method sdnet, 0 otherwise; 0 turns it off).
+    #[arg(long)]
+    pub refine: Option<usize>,
+    /// Refinement's learning rate, resolution and weights (TOML; the keys of
+    /// `rdsr_train::refine::RefineConfig`, the others at their defaults).
+    #[arg(long)]
+    pub refine_config: Option<PathBuf>,
+    /// The SR-Net run of refinement's sketch term (default: the model's own;
+    /// e.g. `--method inflate --refine 50 --sr models/fourleg-cpu/sr`).
+    #[arg(long)]
+    pub sr: Option<PathBuf>,
+}
+
+/// The reconstructor of `method` (see [`Method::load`]) refined as `args`
+/// say (by default [`default_steps`]).
 pub fn load(
     method: Method,
     model: Option<&Path>,
-    sr: Option<&Path>,
-    refine: Option<usize>,
-    config: Option<&Path>,
+    args: &RefineArgs,
     inflation: crate::inflate::InflateConfig,
 ) -> Result<Box<dyn Reconstruct>> {
-    let config = match config {
+    let config = match &args.refine_config {
         Some(p) => RefineConfig::read(p)?,
         None => RefineConfig::default(),
     };
-    let steps = refine.unwrap_or(default_steps(method));
-    if sr.is_some() && steps == 0 {
+    let steps = args.refine.unwrap_or(default_steps(method));
+    if args.sr.is_some() && steps == 0 {
         anyhow::bail!("--sr is the SR-Net of refinement: give --refine N (N > 0) with it");
     }
-    wrap(method.load(model, inflation)?, RefineConfig { steps, ..config }, sr)
+    wrap(method.load(model, inflation)?, RefineConfig { steps, ..config }, args.sr.as_deref())
 }
 
 /// `rec` refined by `config` (itself when its `steps` is 0). The SR-Net
