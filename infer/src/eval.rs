@@ -56,8 +56,15 @@ pub struct EvalArgs {
     /// `rdsr-train sd` run folder (with --method sdnet).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    #[command(flatten)]
-    pub refinement: crate::refine::RefineArgs,
+    /// Steps of test-time refinement (default: 50 with --method sdnet, 0 otherwise; 0 turns it off).
+    #[arg(long)]
+    pub refine: Option<usize>,
+    /// Refinement's learning rate, resolution and weights (TOML; see `rdsr-infer --help`).
+    #[arg(long)]
+    pub refine_config: Option<PathBuf>,
+    /// The SR-Net run of refinement's sketch term (default: the model's own).
+    #[arg(long)]
+    pub sr: Option<PathBuf>,
     /// Output folder (`OUT/eval/<name>`).
     #[arg(long)]
     pub out: PathBuf,
@@ -91,6 +98,11 @@ pub struct EvalArgs {
 }
 
 impl EvalArgs {
+    /// The refinement options.
+    pub fn refinement(&self) -> crate::refine::RefineArgs {
+        crate::refine::RefineArgs { refine: self.refine, refine_config: self.refine_config.clone(), sr: self.sr.clone() }
+    }
+
     /// Arguments with the defaults of the command line.
     pub fn new(shards: &Path, split: &str, method: Method, out: &Path) -> Self {
         Self {
@@ -98,7 +110,9 @@ impl EvalArgs {
             split: split.into(),
             method,
             model: None,
-            refinement: Default::default(),
+            refine: None,
+            refine_config: None,
+            sr: None,
             out: out.into(),
             save_meshes: false,
             categories: Vec::new(),
@@ -363,7 +377,7 @@ pub fn gallery_picks(results: &[SampleResult]) -> Vec<(&'static str, usize)> {
 /// Runs the evaluation and returns what it found (writes only `--save-meshes`' meshes).
 pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
     let rec =
-        crate::refine::load(args.method, args.model.as_deref(), &args.refinement, InflateConfig::default())?;
+        crate::refine::load(args.method, args.model.as_deref(), &args.refinement(), InflateConfig::default())?;
     if args.points == 0 {
         bail!("--points must be at least 1");
     }

@@ -26,7 +26,10 @@ pub fn default_steps(method: Method) -> usize {
     }
 }
 
-/// The refinement options of `rdsr-infer` and `rdsr-eval`.
+/// The refinement options of `rdsr-infer` (flattened into its arguments).
+/// `rdsr-eval` repeats the three fields: it flattens its own arguments as
+/// an `Option`, which clap (4.6) then no longer finds when they hold a
+/// nested flattened struct.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct RefineArgs {
     /// Steps of test-time refinement through the front view (default:

@@ -322,3 +322,28 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+/// `rdsr-eval --refine N` through the binary: the inflation refined (the
+/// silhouette and the regularisers, no SR-Net) is evaluated, the report
+/// says how, and its front mask IoU stays that of a mesh fitted to the mask.
+#[test]
+fn refined_inflation_through_the_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("refined");
+    let r = std::process::Command::new(env!("CARGO_BIN_EXE_rdsr-eval"))
+        .arg("--shards")
+        .arg(rendered().join("shards"))
+        .args(["--split", &split(), "--method", "inflate", "--refine", "10", "--limit", "4", "--points", "500", "--quiet"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("Test-time refinement: 10 Adam steps"), "{report}");
+    let rows = read_csv(&out.join("samples.csv"));
+    assert_eq!(rows.len(), 4);
+    for row in &rows {
+        assert!(num(row, "mask_iou") > 0.9, "{row:?}");
+    }
+}

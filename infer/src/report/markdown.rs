@@ -15,12 +15,12 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
     let mut s = String::new();
     writeln!(s, "# rdsr-eval: `{}` on the `{}` split\n", args.method.name(), args.split).unwrap();
     writeln!(s, "* Method: `{}`, {}.", args.method.name(), args.method.describe()).unwrap();
-    match args.refinement.refine.unwrap_or(crate::refine::default_steps(args.method)) {
+    match args.refine.unwrap_or(crate::refine::default_steps(args.method)) {
         0 => writeln!(s, "* Test-time refinement: none.").unwrap(),
         n => writeln!(
             s,
             "* Test-time refinement: {n} Adam steps through the front view (silhouette{}, Eq. 12-14).",
-            match (&args.refinement.sr, args.method) {
+            match (&args.sr, args.method) {
                 (Some(p), _) => format!(", SR-Net sketch of {}", p.display()),
                 (None, crate::reconstruct::Method::Sdnet) => ", the model's SR-Net sketch".to_string(),
                 _ => String::new(),
