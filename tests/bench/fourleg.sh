@@ -33,10 +33,15 @@ unzip -q -j -o "$ZIP" $(for i in $(seq 381 400); do echo "MeshsegBenchmark-1.0/d
 make --no-print-directory render COLLECTION="$WORK/col" OUT="$WORK/out" -j2 > "$WORK/render.log"
 SHARDS="$WORK/out/shards"
 t1=$(date +%s)
-$BIN/rdsr-train sr --config configs/sr-fourleg.toml --shards "$SHARDS" --out "$WORK/runs/sr" \
+# A run that finished the asked steps is not opened again.
+trained() { # trained <run> <steps>
+  python3 -c 'import json, sys; d = json.load(open(sys.argv[1])); sys.exit(0 if d.get("finished") and d.get("steps") == int(sys.argv[2]) else 1)' \
+    "$1/summary.json" "$2" 2> /dev/null
+}
+trained "$WORK/runs/sr" "$SR_STEPS" || $BIN/rdsr-train sr --config configs/sr-fourleg.toml --shards "$SHARDS" --out "$WORK/runs/sr" \
   --steps "$SR_STEPS" --resume --quiet
 t2=$(date +%s)
-$BIN/rdsr-train sd --config configs/sd-fourleg.toml --shards "$SHARDS" --sr "$WORK/runs/sr" \
+trained "$WORK/runs/sd-$VARIANT" "$SD_STEPS" || $BIN/rdsr-train sd --config configs/sd-fourleg.toml --shards "$SHARDS" --sr "$WORK/runs/sr" \
   --out "$WORK/runs/sd-$VARIANT" --variant "$VARIANT" --steps "$SD_STEPS" --resume --quiet
 t3=$(date +%s)
 # The five methods on the 216 test samples: the baselines, the inflation
@@ -83,6 +88,10 @@ import csv, datetime, os, statistics, sys
 work, variant = sys.argv[1], sys.argv[2]
 sr_steps, sd_steps, t_data, t_sr, t_sd, t_eval, t_curve = map(int, sys.argv[3:10])
 refine_result = sys.argv[10]
+# A training this invocation skipped (finished earlier) took 0 s here: its
+# time is in the run folder's record, not measured again.
+def took(seconds):
+    return f"{seconds / 60:.1f} min" if seconds > 5 else "trained by an earlier invocation"
 cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
 
 def rows(folder):
@@ -104,11 +113,11 @@ print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `t
 print("Princeton four-legs (PSB 381-400, 16/2/2 objects, 108 samples each); `rdsr-eval` on the 216 test samples")
 print("(2000 points a surface; the mask and six-view IoUs from the hard silhouettes of the meshes).")
 print(f"SR-Net: `configs/sr-fourleg.toml`, {sr_steps} steps; mesh generator: `configs/sd-fourleg.toml`, variant `{variant}`,")
-print(f"{sd_steps} steps. Wall clock: data {t_data / 60:.1f} min, SR-Net {t_sr / 60:.1f} min, mesh generator {t_sd / 60:.1f} min,")
-print(f"evaluation {t_eval / 60:.1f} min, refinement curve {t_curve / 60:.1f} min; training together {(t_sr + t_sd) / 60:.0f} min (budget: 120).\n")
+print(f"{sd_steps} steps. Wall clock: data {t_data / 60:.1f} min, SR-Net {took(t_sr)}, mesh generator {took(t_sd)}")
+print(f"(training budget: 120 min), evaluation {t_eval / 60:.1f} min, refinement curve {t_curve / 60:.1f} min.\n")
 print(HEAD)
 names = [("sphere", "sphere"), ("inflate", "inflate"), ("inflate + refine 50 (this SR-Net)", "inflate-refine"),
-         ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 50 steps)", "sdnet-refine")]
+         ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 100 steps)", "sdnet-refine")]
 for name, folder in names:
     rs = rows(folder)
     if rs:

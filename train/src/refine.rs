@@ -56,9 +56,11 @@ pub struct RefineConfig {
     pub regularise_displacement: bool,
 }
 
-/// The default number of steps of `--refine` with `--method sdnet`
-/// (`tests/bench/results/refine.md` has the metrics against N).
-pub const DEFAULT_STEPS: usize = 50;
+/// The default number of steps of `--refine` with `--method sdnet`: on the
+/// four-legs validation split 100 beat 50 on every metric but the depth
+/// error and 200 add nothing (`tests/bench/results/refine.md` has the
+/// metrics against N on the test split).
+pub const DEFAULT_STEPS: usize = 100;
 
 impl Default for RefineConfig {
     fn default() -> Self {
