@@ -7,6 +7,7 @@ use crate::reconstruct::{Method, Prediction, Reconstruct};
 use crate::sketch_input::{prepare_file, Prepared, SketchConfig, DEFAULT_TARGET_EXTENT_PX};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
 use rdsr_formats::atomic::write_json_atomic;
 use rdsr_formats::measure::metrics::{compare_meshes_detailed, depth_error, CompareConfig};
 use rdsr_formats::picture::Draw as _;
@@ -53,6 +54,9 @@ pub struct InferArgs {
     /// Also write the cleaned 128x128 sketch and silhouette as `<stem>.sketch.png` and `<stem>.mask.png`.
     #[arg(long)]
     pub save_input: bool,
+    /// Sketches reconstructed at once (default: all cores); the meshes do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// No per-sketch lines or progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -163,11 +167,12 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
     } else {
         ProgressBar::hidden()
     };
-    let mut failed = 0;
     let total = Instant::now();
-    for sketch in &args.sketches {
+    // Sketches run side by side (a refinement keeps about one core busy);
+    // each one's output depends on its own file alone.
+    let run_one = |sketch: &PathBuf| {
         let t = Instant::now();
-        match infer_one(sketch, args, &scfg, rec.as_ref()) {
+        let ok = match infer_one(sketch, args, &scfg, rec.as_ref()) {
             Ok(d) => {
                 if !args.quiet {
                     let line = format!(
@@ -187,14 +192,19 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
                         bar.println(line);
                     }
                 }
+                true
             }
             Err(e) => {
-                failed += 1;
                 bar.suspend(|| eprintln!("rdsr-infer: {e:#}"));
+                false
             }
-        }
+        };
         bar.inc(1);
-    }
+        ok
+    };
+    let threads = args.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let failed = pool.install(|| args.sketches.par_iter().map(run_one).filter(|ok| !ok).count());
     bar.finish_and_clear();
     let n = args.sketches.len();
     if !args.quiet || failed > 0 {

@@ -4,7 +4,7 @@
 //! compared with its ground-truth level mesh placed in the front frame
 //! (`formats::frame::FrontFrame`). Writes `samples.csv`, `failed.csv`,
 //! `report.md`, `eval.json`, a bar plot per metric and a gallery
-//! ([`crate::report`]); `--save-meshes` adds `meshes/<key>.obj`.
+//! ([`crate::report`]); `--save-meshes` adds `meshes/<key>.obj` and the ground truth in the same frame, `meshes/<key>.gt.obj`.
 //!
 //! Per sample:
 //! * **depth map error** and **mask IoU**: the front depth maps of both
@@ -68,7 +68,9 @@ pub struct EvalArgs {
     /// Output folder (`OUT/eval/<name>`).
     #[arg(long)]
     pub out: PathBuf,
-    /// Also write every prediction as `meshes/<sample key>.obj`.
+    /// Also write every prediction as `meshes/<sample key>.obj`, and its
+    /// ground truth in the same (front) frame as `meshes/<sample key>.gt.obj`,
+    /// so that outside tools can measure the pairs.
     #[arg(long)]
     pub save_meshes: bool,
     /// Only these categories (comma-separated).
@@ -100,7 +102,11 @@ pub struct EvalArgs {
 impl EvalArgs {
     /// The refinement options.
     pub fn refinement(&self) -> crate::refine::RefineArgs {
-        crate::refine::RefineArgs { refine: self.refine, refine_config: self.refine_config.clone(), sr: self.sr.clone() }
+        crate::refine::RefineArgs {
+            refine: self.refine,
+            refine_config: self.refine_config.clone(),
+            sr: self.sr.clone(),
+        }
     }
 
     /// Arguments with the defaults of the command line.
@@ -376,8 +382,7 @@ pub fn gallery_picks(results: &[SampleResult]) -> Vec<(&'static str, usize)> {
 
 /// Runs the evaluation and returns what it found (writes only `--save-meshes`' meshes).
 pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
-    let rec =
-        crate::refine::load(args.method, args.model.as_deref(), &args.refinement(), InflateConfig::default())?;
+    let rec = crate::refine::load(args.method, args.model.as_deref(), &args.refinement(), InflateConfig::default())?;
     if args.points == 0 {
         bail!("--points must be at least 1");
     }
@@ -416,10 +421,12 @@ pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
                 Err(f) => Err(f.clone()),
                 Ok(item) => item.decode().and_then(|s| {
                     evaluate_sample(&s, &meshes, rec.as_ref(), args.points)
-                        .and_then(|(r, pred, normals, _)| {
+                        .and_then(|(r, pred, normals, gt)| {
                             if args.save_meshes {
                                 let path = meshes_dir.join(format!("{}.obj", s.key));
                                 write_mesh(&path, &pred, &normals, MeshFormat::Obj)?;
+                                let path = meshes_dir.join(format!("{}.gt.obj", s.key));
+                                write_mesh(&path, &gt, &gt.vertex_normals(), MeshFormat::Obj)?;
                             }
                             Ok(r)
                         })

@@ -54,15 +54,26 @@ pub fn load(
     args: &RefineArgs,
     inflation: crate::inflate::InflateConfig,
 ) -> Result<Box<dyn Reconstruct>> {
-    let config = match &args.refine_config {
-        Some(p) => RefineConfig::read(p)?,
-        None => RefineConfig::default(),
-    };
-    let steps = args.refine.unwrap_or(default_steps(method));
-    if args.sr.is_some() && steps == 0 {
+    let config = config(method, args)?;
+    if args.sr.is_some() && config.steps == 0 {
         anyhow::bail!("--sr is the SR-Net of refinement: give --refine N (N > 0) with it");
     }
-    wrap(method.load(model, inflation)?, RefineConfig { steps, ..config }, args.sr.as_deref())
+    wrap(method.load(model, inflation)?, config, args.sr.as_deref())
+}
+
+/// The refinement `args` ask of `method`: `--refine-config`'s file (else
+/// the defaults) with its steps replaced by `--refine N` when given, and by
+/// [`default_steps`] when neither the flag nor a file says.
+pub fn config(method: Method, args: &RefineArgs) -> Result<RefineConfig> {
+    let (config, steps) = match &args.refine_config {
+        Some(p) => {
+            let c = RefineConfig::read(p)?;
+            let steps = c.steps;
+            (c, steps)
+        }
+        None => (RefineConfig::default(), default_steps(method)),
+    };
+    Ok(RefineConfig { steps: args.refine.unwrap_or(steps), ..config })
 }
 
 /// `rec` refined by `config` (itself when its `steps` is 0). The SR-Net
@@ -105,5 +116,35 @@ impl Reconstruct for Refined {
     }
     fn refine_steps(&self) -> usize {
         self.refiner.config.steps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_come_from_the_flag_then_the_file_then_the_method() {
+        let dir = tempfile::tempdir().unwrap();
+        let with = dir.path().join("with.toml");
+        std::fs::write(&with, "steps = 7\nlearning_rate = 0.01\n").unwrap();
+        let without = dir.path().join("without.toml");
+        std::fs::write(&without, "edge_weight = 0.5\n").unwrap();
+        let args = |refine: Option<usize>, file: Option<&Path>| RefineArgs {
+            refine,
+            refine_config: file.map(Path::to_path_buf),
+            sr: None,
+        };
+        let steps = |m, a: &RefineArgs| config(m, a).unwrap().steps;
+        assert_eq!(steps(Method::Sdnet, &args(None, None)), rdsr_train::refine::DEFAULT_STEPS);
+        assert_eq!(steps(Method::Inflate, &args(None, None)), 0);
+        assert_eq!(steps(Method::Inflate, &args(None, Some(&with))), 7);
+        assert_eq!(config(Method::Inflate, &args(None, Some(&with))).unwrap().learning_rate, 0.01);
+        assert_eq!(steps(Method::Sdnet, &args(Some(3), Some(&with))), 3);
+        assert_eq!(steps(Method::Inflate, &args(None, Some(&without))), rdsr_train::refine::DEFAULT_STEPS);
+        assert_eq!(config(Method::Sdnet, &args(None, Some(&without))).unwrap().edge_weight, 0.5);
+        std::fs::write(&without, "stepz = 1\n").unwrap();
+        let e = config(Method::Sdnet, &args(None, Some(&without))).unwrap_err().to_string();
+        assert!(e.contains("without.toml") && e.contains("stepz"), "{e}");
     }
 }

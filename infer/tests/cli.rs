@@ -207,3 +207,38 @@ fn refine_flags() {
     assert!(String::from_utf8_lossy(&r.stderr).contains("runs/sr"), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(!none.exists(), "nothing written");
 }
+
+/// Sketches run side by side: the shipped model refined through its SR-Net
+/// writes the same bytes with one thread and with two.
+#[test]
+fn threads_do_not_change_the_meshes() {
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/fourleg-cpu");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let names =
+        ["fourleg-dachshund_l0_v00.sketch.png", "blob-lumpy_l0_v12.sketch.png", "fruit-pumpkin_l0_v13.sketch.png"];
+    let inputs: Vec<_> = names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            let p = d.join(format!("s{k}.png"));
+            dark_on_white(n).save(&p).unwrap();
+            p
+        })
+        .collect();
+    let run = |threads: &str| {
+        let out = d.join(format!("out{threads}"));
+        let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+            .args(&inputs)
+            .args(["--model", model, "--refine", "10", "--threads", threads, "--quiet", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        (0..inputs.len()).map(|k| std::fs::read(out.join(format!("s{k}.obj"))).unwrap()).collect::<Vec<_>>()
+    };
+    let (one, two) = (run("1"), run("2"));
+    for (k, (a, b)) in one.iter().zip(&two).enumerate() {
+        assert!(a.len() > 1000 && a == b, "s{k}.obj differs between 1 and 2 threads");
+    }
+}

@@ -111,11 +111,30 @@ fn inflate_and_sphere_write_every_output_and_inflate_wins_where_it_should() {
         assert!(g.width() > 3 * 256 && g.height() > 3 * 256);
         rows.insert(method.name(), csv);
     }
-    // --save-meshes: one closed OBJ per sample.
+    // --save-meshes: one closed OBJ per sample and its ground truth in the
+    // same frame; the pair measured again from the files gives the row's figures.
     let meshes: Vec<_> = std::fs::read_dir(dir.path().join("inflate/meshes")).unwrap().collect();
-    assert_eq!(meshes.len(), 54);
+    assert_eq!(meshes.len(), 2 * 54);
     let m = rdsr_formats::io::read_mesh(&dir.path().join("inflate/meshes/blob-lumpy_l0_v00.obj")).unwrap();
     assert!(m.faces.len() > 100);
+    let gt = rdsr_formats::io::read_mesh(&dir.path().join("inflate/meshes/blob-lumpy_l0_v00.gt.obj")).unwrap();
+    let row = rows["inflate"].iter().find(|r| r["key"] == "blob-lumpy_l0_v00").unwrap();
+    let cfg = rdsr_formats::measure::metrics::CompareConfig {
+        samples: args(Method::Inflate, dir.path()).points,
+        ..Default::default()
+    };
+    let again = rdsr_formats::measure::metrics::compare_meshes(&m, &gt, &cfg);
+    assert!(
+        (again.chamfer_l2 / num(row, "chamfer_l2") - 1.0).abs() < 1e-3,
+        "{} against {}",
+        again.chamfer_l2,
+        row["chamfer_l2"]
+    );
+    assert!(
+        (again.normal_distance_deg - num(row, "normal_distance_deg")).abs() < 0.05,
+        "{}",
+        again.normal_distance_deg
+    );
 
     let (inf, sph) = (&rows["inflate"], &rows["sphere"]);
     let n = inf.len();
@@ -333,7 +352,19 @@ fn refined_inflation_through_the_binary() {
     let r = std::process::Command::new(env!("CARGO_BIN_EXE_rdsr-eval"))
         .arg("--shards")
         .arg(rendered().join("shards"))
-        .args(["--split", &split(), "--method", "inflate", "--refine", "10", "--limit", "4", "--points", "500", "--quiet"])
+        .args([
+            "--split",
+            &split(),
+            "--method",
+            "inflate",
+            "--refine",
+            "10",
+            "--limit",
+            "4",
+            "--points",
+            "500",
+            "--quiet",
+        ])
         .arg("--out")
         .arg(&out)
         .output()

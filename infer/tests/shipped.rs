@@ -27,7 +27,11 @@ fn shipped_model_turns_example_four_legs_sketches_into_meshes() {
     let d = dir.path();
     // The example data's four-legs (the dachshund fixture, and the horse and the dog rendered here).
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("shipped-fourleg");
-    let mut drawings = vec![("dachshund".to_string(), load_l8("fourleg-dachshund_l0_v00.sketch.png"), load_l8("fourleg-dachshund_l0_v00.mask.png"))];
+    let mut drawings = vec![(
+        "dachshund".to_string(),
+        load_l8("fourleg-dachshund_l0_v00.sketch.png"),
+        load_l8("fourleg-dachshund_l0_v00.mask.png"),
+    )];
     for object in ["horse", "dog"] {
         let shard = render_example(&out.join(object), "fourleg", object);
         let samples = rdsr_formats::shard::read_shard(&shard).unwrap();
@@ -56,7 +60,10 @@ fn shipped_model_turns_example_four_legs_sketches_into_meshes() {
             front_iou(&mesh, &prepared)
         };
         let (refined, raw) = (for_refine(None), for_refine(Some("0")));
-        println!("{name}: hard front silhouette IoU {refined:.3} (default refinement), {raw:.3} (--refine 0); mask {} px", mask.as_raw().iter().filter(|&&v| v > 127).count());
+        println!(
+            "{name}: hard front silhouette IoU {refined:.3} (default refinement), {raw:.3} (--refine 0); mask {} px",
+            mask.as_raw().iter().filter(|&&v| v > 127).count()
+        );
         assert!(refined >= 0.90, "{name}: front IoU {refined:.3} with the shipped model");
     }
 }

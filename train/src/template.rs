@@ -101,10 +101,8 @@ pub struct TemplateTensors {
 
 /// The undirected edges of `faces`, each once (a < b), sorted.
 fn edges_of(faces: &[[u32; 3]]) -> Vec<[u32; 2]> {
-    let mut edges: Vec<[u32; 2]> = faces
-        .iter()
-        .flat_map(|f| (0..3).map(move |k| [f[k].min(f[(k + 1) % 3]), f[k].max(f[(k + 1) % 3])]))
-        .collect();
+    let mut edges: Vec<[u32; 2]> =
+        faces.iter().flat_map(|f| (0..3).map(move |k| [f[k].min(f[(k + 1) % 3]), f[k].max(f[(k + 1) % 3])])).collect();
     edges.sort_unstable();
     edges.dedup();
     edges

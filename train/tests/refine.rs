@@ -34,14 +34,19 @@ fn refinement_moves_a_mesh_onto_the_drawings_silhouette() {
     let mask: Vec<u8> = truth.iter().map(|&b| if b { 255 } else { 0 }).collect();
     let (start, faces) = sphere(DVec3::splat(0.4), DVec3::ZERO);
     let before = mask_iou(&front_mask(&start, &faces), &truth);
-    let refiner = Refiner::new(RefineConfig { steps: 80, learning_rate: 5e-3, ..RefineConfig::default() }, None).unwrap();
+    let refiner =
+        Refiner::new(RefineConfig { steps: 80, learning_rate: 5e-3, ..RefineConfig::default() }, None).unwrap();
     assert!(!refiner.uses_sketch());
     let r = refiner.refine(&start, &faces, &vec![0; SIZE * SIZE], &mask, SIZE).unwrap();
     let after = front_mask(&r.positions, &faces);
     let iou = mask_iou(&after, &truth);
     let count = |m: &[bool]| m.iter().filter(|&&b| b).count() as f64;
     let ratio = count(&after) / count(&truth);
-    eprintln!("front IoU {before:.3} -> {iou:.3}, pixels {ratio:.3} of the target's, loss {:.4} -> {:.4}", r.losses[0], r.losses[r.losses.len() - 1]);
+    eprintln!(
+        "front IoU {before:.3} -> {iou:.3}, pixels {ratio:.3} of the target's, loss {:.4} -> {:.4}",
+        r.losses[0],
+        r.losses[r.losses.len() - 1]
+    );
     assert!(before < 0.8, "the start must be far off ({before:.3})");
     assert!(iou >= 0.95, "front IoU after refinement {iou:.3}");
     assert!((ratio - 1.0).abs() <= 0.03, "pixel ratio {ratio:.3}");
@@ -69,7 +74,8 @@ fn bad_meshes_and_inputs_are_errors() {
     assert!(e.contains("empty"), "{e}");
     let e = refiner.refine(&p, &f, &vec![0; 100 * 100], &vec![0; 100 * 100], 100).err().unwrap().to_string();
     assert!(e.contains("not a multiple"), "{e}");
-    let e = Refiner::new(RefineConfig { learning_rate: 0.0, ..RefineConfig::default() }, None).err().unwrap().to_string();
+    let e =
+        Refiner::new(RefineConfig { learning_rate: 0.0, ..RefineConfig::default() }, None).err().unwrap().to_string();
     assert!(e.contains("learning rate"), "{e}");
     let e = Refiner::new(RefineConfig::default(), Some(std::path::Path::new("/nonexistent/sr"))).err().unwrap();
     assert!(format!("{e:#}").contains("/nonexistent/sr"), "{e:#}");

@@ -103,11 +103,18 @@ fn resume_after_a_stop_gives_the_same_weights() {
     let s4 = train(&o).unwrap();
     assert!(s4.finished && s4.steps == 16, "{s4:?}");
     let info: serde_json::Value = serde_json::from_slice(&std::fs::read(b.join("run.json")).unwrap()).unwrap();
-    let warned = info["warnings"].as_array().unwrap().iter().any(|w| w == "resumed at step 13 with train.steps 16 (was 13)");
+    let warned =
+        info["warnings"].as_array().unwrap().iter().any(|w| w == "resumed at step 13 with train.steps 16 (was 13)");
     assert!(warned, "{}", info["warnings"]);
     assert_eq!(SrConfig::read(&b.join("config.toml")).unwrap(), longer);
     let mut other = longer;
     other.train.learning_rate *= 2.0;
-    let e = { let mut o = options(other, &shards, &b); o.run.resume = true; train(&o) }.unwrap_err().to_string();
+    let e = {
+        let mut o = options(other, &shards, &b);
+        o.run.resume = true;
+        train(&o)
+    }
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("another config"), "{e}");
 }

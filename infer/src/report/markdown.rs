@@ -15,7 +15,7 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
     let mut s = String::new();
     writeln!(s, "# rdsr-eval: `{}` on the `{}` split\n", args.method.name(), args.split).unwrap();
     writeln!(s, "* Method: `{}`, {}.", args.method.name(), args.method.describe()).unwrap();
-    match args.refine.unwrap_or(crate::refine::default_steps(args.method)) {
+    match crate::refine::config(args.method, &args.refinement()).map_or(0, |c| c.steps) {
         0 => writeln!(s, "* Test-time refinement: none.").unwrap(),
         n => writeln!(
             s,
@@ -178,7 +178,11 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
         s,
         "`samples.csv` (one row per sample), `failed.csv`, `eval.json`, `plot_<metric>.png` (mean per \
          category as bars, median as a black tick), `gallery.png` (best, median and worst by normal distance){}.",
-        if args.save_meshes { ", `meshes/<key>.obj`" } else { "" }
+        if args.save_meshes {
+            ", `meshes/<key>.obj` (and `<key>.gt.obj`, the ground truth in the same frame)"
+        } else {
+            ""
+        }
     )
     .unwrap();
     if !outcome.failed.is_empty() {

@@ -535,7 +535,8 @@ fn check_resumable(old: &RunInfo, new: &RunInfo, o: &RunOptions) -> Result<bool>
     if old.task != new.task {
         bail!("{}: the run is an `rdsr-train {}` run, not `{}`", o.out.display(), old.task, new.task);
     }
-    let length_only = old.config_sha256 != new.config_sha256 && without_length(&old.config) == without_length(&new.config);
+    let length_only =
+        old.config_sha256 != new.config_sha256 && without_length(&old.config) == without_length(&new.config);
     if old.config_sha256 != new.config_sha256 && !length_only {
         bail!(
             "{}: the run was trained with another config; resume it with the config in its config.toml",
