@@ -136,16 +136,19 @@ train-sr: render train-bin
 train-sd: train-sr
 	$(BIN)/rdsr-train sd --config "$(SD_CONFIG)" --shards "$(OUT)/shards" --sr "$(OUT)/runs/sr" --out "$(OUT)/runs/sd" --variant $(SD_VARIANT) --resume $(SD_FLAGS)
 
-# The four-legs model at CPU scale (about 2 hours on 2 cores): the Princeton
-# four-legs shards, SR-Net and the mesh generator with their four-legs
-# presets, then the sphere, the inflation (plain and refined) and the
-# learned model (plain and refined) on the test split ->
-# tests/bench/results/fourleg.md, the refinement steps curve ->
-# tests/bench/results/refine.md, and the model shipped as
-# models/fourleg-cpu (work folder /tmp/fourleg; SHIP= to keep the shipped one).
+# The four-legs model at CPU scale (about 2 hours on 2 cores, and about 2
+# more for the ablation): the Princeton four-legs shards, SR-Net and the
+# mesh generator with their four-legs presets, then the sphere, the
+# inflation (plain and refined) and the learned model (plain and refined)
+# on the test split -> tests/bench/results/fourleg.md, the refinement steps
+# curve -> tests/bench/results/refine.md, the model shipped as
+# models/fourleg-cpu (work folder /tmp/fourleg; SHIP= to keep the shipped
+# one), and the five variants at ABLATION_STEPS=800 steps each ->
+# tests/bench/results/ablation.md (ABLATION_STEPS=0 skips it).
 PSB ?= ../shared/data/MeshsegBenchmark-1.0.zip
+ABLATION_STEPS ?= 800
 fourleg: bins
-	tests/bench/fourleg.sh "$(PSB)"
+	ABLATION_STEPS=$(ABLATION_STEPS) tests/bench/fourleg.sh "$(PSB)"
 
 # --- tests -------------------------------------------------------------------
 

@@ -116,3 +116,36 @@ def copy_bins(bin_dir, names, work, who):
     for b in names:
         shutil.copy2(bin_dir / b, d / b)
     return d
+
+
+def cpu_model():
+    """The CPU's model name from /proc/cpuinfo ("?" where it has none)."""
+    try:
+        return next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    except OSError:
+        return "?"
+
+
+def eval_rows(work, folder):
+    """The rows of `rdsr-eval`'s samples.csv in WORK/eval/FOLDER (None when absent)."""
+    import csv
+    p = f"{work}/eval/{folder}/samples.csv"
+    return list(csv.DictReader(open(p))) if os.path.exists(p) else None
+
+
+def mean(rows, key):
+    """The mean of a samples.csv column over the rows where it is a number."""
+    import statistics
+    v = [float(r[key]) for r in rows if r[key] not in ("", "NaN", "nan")]
+    return statistics.fmean(v) if v else float("nan")
+
+
+#: The head of the tables of the four-legs scripts (the cells of `metrics_cells`).
+METRICS_HEAD = "depth error | mask IoU | normal distance, deg | Chamfer-L2 | F@1% | F@2% | six-view IoU"
+
+
+def metrics_cells(rows):
+    """The means of `METRICS_HEAD`'s columns as Markdown table cells."""
+    return (f"{mean(rows, 'depth_error'):.4f} | {mean(rows, 'mask_iou'):.3f} | {mean(rows, 'normal_distance_deg'):.1f} "
+            f"| {mean(rows, 'chamfer_l2'):.4f} | {mean(rows, 'fscore_0.01'):.3f} | {mean(rows, 'fscore_0.02'):.3f} "
+            f"| {mean(rows, 'iou_mean'):.3f}")

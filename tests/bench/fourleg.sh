@@ -9,16 +9,20 @@
 # tests/bench/results/refine.md (and the eval folders with galleries under
 # $WORK/eval), and the model shipped as models/fourleg-cpu (its README.md,
 # the model card, is kept). Resumes: a finished stage is skipped, an
-# interrupted training resumes from its newest checkpoint.
+# interrupted training resumes from its newest checkpoint. Last, the
+# ablation of the five variants at ABLATION_STEPS steps each (default 800;
+# 0 skips it) on the same shards and SR-Net -> tests/bench/results/ablation.md
+# (tests/bench/sd_ablation.sh).
 #
 #   tests/bench/fourleg.sh [PSB_ZIP]
 #
-# SR_STEPS, SD_STEPS, VARIANT, WORK, RESULT, REFINE_RESULT and SHIP override the defaults.
+# SR_STEPS, SD_STEPS, VARIANT, ABLATION_STEPS, WORK, RESULT, REFINE_RESULT and SHIP override the defaults.
 set -euo pipefail
 ZIP=${1:-../shared/data/MeshsegBenchmark-1.0.zip}
 SR_STEPS=${SR_STEPS:-2000}
 SD_STEPS=${SD_STEPS:-3000}
 VARIANT=${VARIANT:-full}
+ABLATION_STEPS=${ABLATION_STEPS:-800}
 WORK=${WORK:-/tmp/fourleg}
 BIN=target/release
 RESULT=${RESULT:-tests/bench/results/fourleg.md}
@@ -33,11 +37,7 @@ unzip -q -j -o "$ZIP" $(for i in $(seq 381 400); do echo "MeshsegBenchmark-1.0/d
 make --no-print-directory render COLLECTION="$WORK/col" OUT="$WORK/out" -j2 > "$WORK/render.log"
 SHARDS="$WORK/out/shards"
 t1=$(date +%s)
-# A run that finished the asked steps is not opened again.
-trained() { # trained <run> <steps>
-  python3 -c 'import json, sys; d = json.load(open(sys.argv[1])); sys.exit(0 if d.get("finished") and d.get("steps") == int(sys.argv[2]) else 1)' \
-    "$1/summary.json" "$2" 2> /dev/null
-}
+. tests/bench/fourleg_lib.sh
 trained "$WORK/runs/sr" "$SR_STEPS" || $BIN/rdsr-train sr --config configs/sr-fourleg.toml --shards "$SHARDS" --out "$WORK/runs/sr" \
   --steps "$SR_STEPS" --resume --quiet
 t2=$(date +%s)
@@ -47,10 +47,6 @@ t3=$(date +%s)
 # The five methods on the 216 test samples: the baselines, the inflation
 # refined through the front view with this SR-Net, and the learned model
 # without and with its default refinement.
-ev() { # ev <folder> <args...>: one rdsr-eval, skipped when its samples.csv is there
-  local out="$WORK/eval/$1"; shift
-  [ -s "$out/samples.csv" ] || $BIN/rdsr-eval --shards "$SHARDS" --split test --points 2000 --quiet --out "$out" "$@"
-}
 ev sphere --method sphere
 ev inflate --method inflate
 ev inflate-refine --method inflate --refine 50 --sr "$WORK/runs/sr"
@@ -83,38 +79,37 @@ if [ -n "$SHIP" ]; then
   if [ -f "$SHIP/README.md" ]; then cp "$SHIP/README.md" "$SHIP.tmp/"; fi
   rm -rf "$SHIP"; mv "$SHIP.tmp" "$SHIP"
 fi
-python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" > "$RESULT" <<'PY'
-import csv, datetime, os, statistics, sys
+if [ "$ABLATION_STEPS" != 0 ]; then
+  WORK="$WORK" SKIP_DATA=1 SR_STEPS="$SR_STEPS" tests/bench/sd_ablation.sh "$ZIP" "$ABLATION_STEPS"
+fi
+t6=$(date +%s)
+python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" "$((t6 - t5))" "$ABLATION_STEPS" > "$RESULT" <<'PY'
+import datetime, os, sys
+sys.path.insert(0, "tests/bench")
+from benchlib import METRICS_HEAD, cpu_model, eval_rows, metrics_cells
 work, variant = sys.argv[1], sys.argv[2]
 sr_steps, sd_steps, t_data, t_sr, t_sd, t_eval, t_curve = map(int, sys.argv[3:10])
 refine_result = sys.argv[10]
+t_ablation, ablation_steps = int(sys.argv[11]), int(sys.argv[12])
 # A training this invocation skipped (finished earlier) took 0 s here: its
 # time is in the run folder's record, not measured again.
 def took(seconds):
     return f"{seconds / 60:.1f} min" if seconds > 5 else "trained by an earlier invocation"
-cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
-
-def rows(folder):
-    p = f"{work}/eval/{folder}/samples.csv"
-    return list(csv.DictReader(open(p))) if os.path.exists(p) else None
-
-def mean(rs, k):
-    v = [float(r[k]) for r in rs if r[k] not in ("", "NaN", "nan")]
-    return statistics.fmean(v) if v else float("nan")
+cpu = cpu_model()
+rows = lambda folder: eval_rows(work, folder)
 
 def line(name, rs):
-    return (f"| {name} | {mean(rs, 'depth_error'):.4f} | {mean(rs, 'mask_iou'):.3f} | {mean(rs, 'normal_distance_deg'):.1f} "
-            f"| {mean(rs, 'chamfer_l2'):.4f} | {mean(rs, 'fscore_0.01'):.3f} | {mean(rs, 'fscore_0.02'):.3f} | {mean(rs, 'iou_mean'):.3f} |")
+    return f"| {name} | {metrics_cells(rs)} |"
 
-HEAD = ("| method | depth error | mask IoU | normal distance, deg | Chamfer-L2 | F@1% | F@2% | six-view IoU |\n"
-        "|---|---:|---:|---:|---:|---:|---:|---:|")
+HEAD = f"| method | {METRICS_HEAD} |\n|---|---:|---:|---:|---:|---:|---:|---:|"
 print("# Four-legs at CPU scale: the learned model against the sphere and the inflation\n")
 print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `tests/bench/fourleg.sh` (`make fourleg`).")
 print("Princeton four-legs (PSB 381-400, 16/2/2 objects, 108 samples each); `rdsr-eval` on the 216 test samples")
 print("(2000 points a surface; the mask and six-view IoUs from the hard silhouettes of the meshes).")
 print(f"SR-Net: `configs/sr-fourleg.toml`, {sr_steps} steps; mesh generator: `configs/sd-fourleg.toml`, variant `{variant}`,")
 print(f"{sd_steps} steps. Wall clock: data {t_data / 60:.1f} min, SR-Net {took(t_sr)}, mesh generator {took(t_sd)}")
-print(f"(training budget: 120 min), evaluation {t_eval / 60:.1f} min, refinement curve {t_curve / 60:.1f} min.\n")
+print(f"(training budget: 120 min), evaluation {t_eval / 60:.1f} min, refinement curve {t_curve / 60:.1f} min,")
+print(f"ablation ({ablation_steps} steps a variant, `ablation.md`) {took(t_ablation) if ablation_steps else 'skipped'}.\n")
 print(HEAD)
 names = [("sphere", "sphere"), ("inflate", "inflate"), ("inflate + refine 50 (this SR-Net)", "inflate-refine"),
          ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 100 steps)", "sdnet-refine")]
