@@ -108,8 +108,13 @@ impl Reconstruct for Refined {
     fn target_extent(&self) -> Option<f64> {
         self.inner.target_extent()
     }
+    /// The refinement's own SR-Net draws any mesh (the inflation refined with `--sr` too).
     fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
-        self.inner.sketch_of(mesh)
+        if self.refiner.uses_sketch() {
+            self.refiner.sketch_of(&mesh.positions, &mesh.faces)
+        } else {
+            self.inner.sketch_of(mesh)
+        }
     }
     fn sr_run(&self) -> Option<PathBuf> {
         self.refiner.sr_run.clone()

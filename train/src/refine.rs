@@ -136,6 +136,25 @@ impl Refiner {
         self.sketcher.is_some()
     }
 
+    /// The frozen SR-Net's sketch (`r x r` in [0, 1], SR-Net's resolution)
+    /// of any mesh's front normal map (in the front frame), or why there is none.
+    pub fn sketch_of(&self, positions: &[DVec3], faces: &[[u32; 3]]) -> std::result::Result<(Vec<f32>, usize), String> {
+        let s = self.sketcher.as_ref().ok_or("refinement has no SR-Net (--sr RUN)")?;
+        let front = six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, s.resolution as u32, s.resolution as u32)[0].clone();
+        let err = |e: anyhow::Error| e.to_string();
+        let renderer = Renderer::new(
+            positions.len(),
+            faces.to_vec(),
+            &[front.clone()],
+            &front,
+            SoftConfig::default(),
+            &self.device,
+        )
+        .map_err(err)?;
+        let f = renderer.front(positions_tensor(positions, &self.device)).map_err(err)?;
+        Ok((to_host(channel(&s.net.forward(f.normal), SKETCH)).map_err(err)?, s.resolution))
+    }
+
     /// Refines a mesh in the front camera's frame against a drawing's
     /// sketch and mask (`size x size` L8, 255 = line / object).
     pub fn refine(
