@@ -56,7 +56,7 @@ pub struct EvalArgs {
     /// `rdsr-train sd` run folder (with --method sdnet).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Steps of test-time refinement (default: 100 with --method sdnet, 0 otherwise; 0 turns it off).
+    /// Steps of test-time refinement (default: 80 with --method sdnet, 0 otherwise; 0 turns it off).
     #[arg(long)]
     pub refine: Option<usize>,
     /// Refinement's learning rate, resolution and weights (TOML; see `rdsr-infer --help`).

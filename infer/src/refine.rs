@@ -33,7 +33,7 @@ pub fn default_steps(method: Method) -> usize {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct RefineArgs {
     /// Steps of test-time refinement through the front view (default:
-    /// 100 with --method sdnet, 0 otherwise; 0 turns it off).
+    /// 80 with --method sdnet, 0 otherwise; 0 turns it off).
     #[arg(long)]
     pub refine: Option<usize>,
     /// Refinement's learning rate, resolution and weights (TOML; the keys of

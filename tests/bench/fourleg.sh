@@ -54,7 +54,7 @@ ev sdnet --method sdnet --model "$WORK/runs/sd-$VARIANT" --refine 0
 ev sdnet-refine --method sdnet --model "$WORK/runs/sd-$VARIANT"
 t4=$(date +%s)
 # The refinement steps curve on every 4th test sample (54).
-for n in 0 25 50 100 200; do
+for n in 0 25 50 80 100 200; do
   c="$WORK/eval/refine-curve/$n"
   if [ ! -s "$c/samples.csv" ]; then
     s0=$(date +%s.%N)
@@ -84,7 +84,7 @@ if [ "$ABLATION_STEPS" != 0 ]; then
 fi
 t6=$(date +%s)
 python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" "$((t6 - t5))" "$ABLATION_STEPS" > "$RESULT" <<'PY'
-import datetime, os, sys
+import datetime, json, os, sys
 sys.path.insert(0, "tests/bench")
 from benchlib import METRICS_HEAD, cpu_model, eval_rows, metrics_cells
 work, variant = sys.argv[1], sys.argv[2]
@@ -92,9 +92,14 @@ sr_steps, sd_steps, t_data, t_sr, t_sd, t_eval, t_curve = map(int, sys.argv[3:10
 refine_result = sys.argv[10]
 t_ablation, ablation_steps = int(sys.argv[11]), int(sys.argv[12])
 # A training this invocation skipped (finished earlier) took 0 s here: its
-# time is in the run folder's record, not measured again.
-def took(seconds):
-    return f"{seconds / 60:.1f} min" if seconds > 5 else "trained by an earlier invocation"
+# time is then the one its run folder records (summary.json, all resumptions).
+def took(seconds, run=None):
+    if seconds > 5:
+        return f"{seconds / 60:.1f} min"
+    try:
+        return f"{json.load(open(f'{work}/runs/{run}/summary.json'))['seconds'] / 60:.1f} min (an earlier invocation; the run's record)"
+    except (OSError, KeyError, ValueError, TypeError):
+        return "done by an earlier invocation"
 cpu = cpu_model()
 rows = lambda folder: eval_rows(work, folder)
 
@@ -107,12 +112,12 @@ print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `t
 print("Princeton four-legs (PSB 381-400, 16/2/2 objects, 108 samples each); `rdsr-eval` on the 216 test samples")
 print("(2000 points a surface; the mask and six-view IoUs from the hard silhouettes of the meshes).")
 print(f"SR-Net: `configs/sr-fourleg.toml`, {sr_steps} steps; mesh generator: `configs/sd-fourleg.toml`, variant `{variant}`,")
-print(f"{sd_steps} steps. Wall clock: data {t_data / 60:.1f} min, SR-Net {took(t_sr)}, mesh generator {took(t_sd)}")
+print(f"{sd_steps} steps. Wall clock: data {t_data / 60:.1f} min, SR-Net {took(t_sr, 'sr')}, mesh generator {took(t_sd, f'sd-{variant}')}")
 print(f"(training budget: 120 min), evaluation {t_eval / 60:.1f} min, refinement curve {t_curve / 60:.1f} min,")
 print(f"ablation ({ablation_steps} steps a variant, `ablation.md`) {took(t_ablation) if ablation_steps else 'skipped'}.\n")
 print(HEAD)
 names = [("sphere", "sphere"), ("inflate", "inflate"), ("inflate + refine 50 (this SR-Net)", "inflate-refine"),
-         ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 100 steps)", "sdnet-refine")]
+         ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 80 steps)", "sdnet-refine")]
 for name, folder in names:
     rs = rows(folder)
     if rs:
@@ -125,7 +130,7 @@ with open(refine_result, "w") as f:
     print(f"(`configs/sd-fourleg.toml`, {sd_steps} steps) on every 4th four-legs test sample (54), `rdsr-eval --refine N`", file=f)
     print("(2 threads). Seconds are per sample, the whole evaluation included (reconstruction, refinement, metrics).\n", file=f)
     print(HEAD.replace("| method |", "| steps |").replace("six-view IoU |\n", "six-view IoU | s/sample |\n") + "---:|", file=f)
-    for n in [0, 25, 50, 100, 200]:
+    for n in [0, 25, 50, 80, 100, 200]:
         rs = rows(f"refine-curve/{n}")
         if rs:
             sec = float(open(f"{work}/eval/refine-curve/{n}/wall_seconds").read()) / len(rs)

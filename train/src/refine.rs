@@ -58,9 +58,11 @@ pub struct RefineConfig {
 
 /// The default number of steps of `--refine` with `--method sdnet`: on the
 /// four-legs validation split 100 beat 50 on every metric but the depth
-/// error and 200 add nothing (`tests/bench/results/refine.md` has the
-/// metrics against N on the test split).
-pub const DEFAULT_STEPS: usize = 100;
+/// error, 80 came within 0.004 of 100 on every metric, and 200 add
+/// nothing; 80 keeps a drawing under 2 s on 2 cores, where 100 did not
+/// always (`tests/bench/results/refine.md` has the metrics against N on
+/// the test split and the times).
+pub const DEFAULT_STEPS: usize = 80;
 
 impl Default for RefineConfig {
     fn default() -> Self {
