@@ -84,6 +84,7 @@ if a and b:
     print(f"\n`full` against `baseline`, sample by sample: normal distance lower on {wins} of {len(pairs)} samples; "
           f"median difference {statistics.median(d):+.1f} deg (full minus baseline).")
 print("\nMeans over the test samples (each eval folder's report.md has medians and per-sample rows).")
+print("What the ablation shows, and why at this scale: `learning.md`, section 8.")
 PY
 mv "$RESULT.tmp" "$RESULT"
 cat "$RESULT"
