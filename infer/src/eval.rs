@@ -182,6 +182,8 @@ pub struct EvalOutcome {
     /// The best, median and worst samples by normal distance, for the gallery.
     pub gallery: Vec<GalleryRow>,
     pub seconds: f64,
+    /// The test-time refinement steps the reconstructor ran (0: none).
+    pub refine_steps: usize,
 }
 
 /// The prediction for a sample, from its sketch and its mask as training
@@ -469,7 +471,8 @@ pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
             })
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(EvalOutcome { results, failed, attempted, gallery, seconds: start.elapsed().as_secs_f64() })
+    let (refine_steps, seconds) = (rec.refine_steps(), start.elapsed().as_secs_f64());
+    Ok(EvalOutcome { results, failed, attempted, gallery, seconds, refine_steps })
 }
 
 /// `rdsr-eval --shards ...`: evaluates, writes every output and prints the

@@ -65,13 +65,12 @@ pub fn load(
 /// the defaults) with its steps replaced by `--refine N` when given, and by
 /// [`default_steps`] when neither the flag nor a file says.
 pub fn config(method: Method, args: &RefineArgs) -> Result<RefineConfig> {
-    let (config, steps) = match &args.refine_config {
+    let (steps, config) = match &args.refine_config {
         Some(p) => {
             let c = RefineConfig::read(p)?;
-            let steps = c.steps;
-            (c, steps)
+            (c.steps, c)
         }
-        None => (RefineConfig::default(), default_steps(method)),
+        None => (default_steps(method), RefineConfig::default()),
     };
     Ok(RefineConfig { steps: args.refine.unwrap_or(steps), ..config })
 }

@@ -142,7 +142,7 @@ impl Refiner {
     /// of any mesh's front normal map (in the front frame), or why there is none.
     pub fn sketch_of(&self, positions: &[DVec3], faces: &[[u32; 3]]) -> std::result::Result<(Vec<f32>, usize), String> {
         let s = self.sketcher.as_ref().ok_or("refinement has no SR-Net (--sr RUN)")?;
-        let front = six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, s.resolution as u32, s.resolution as u32)[0].clone();
+        let front = front_camera(s.resolution);
         let err = |e: anyhow::Error| e.to_string();
         let renderer = Renderer::new(
             positions.len(),
@@ -179,9 +179,8 @@ impl Refiner {
         let template = Template::from_mesh(positions, faces).map_err(|e| anyhow!("refinement: {e}"))?;
         let ad = &self.device;
         let nv = template.vertex_count();
-        let front = |r: usize| six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, r as u32, r as u32)[0].clone();
         let soft = SoftConfig::default();
-        let renderer = Renderer::new(nv, template.faces.clone(), &[front(rs)], &front(rk), soft, ad)?;
+        let renderer = Renderer::new(nv, template.faces.clone(), &[front_camera(rs)], &front_camera(rk), soft, ad)?;
         let topo = template.topology(ad);
         let base = template.tensor(ad);
         let target_mask = mask_tensor(crate::data::reduce_l8(mask, size, rs, false), 1, rs, ad);
@@ -228,6 +227,11 @@ impl Refiner {
         let normals = vertex_normals(verts.clone(), &topo.corners);
         Ok(Refined { positions: points(&to_host(verts)?), normals: points(&to_host(normals)?), losses })
     }
+}
+
+/// The training data's front camera (the first of the six) at `r x r` pixels.
+fn front_camera(r: usize) -> rdsr_formats::Camera {
+    six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, r as u32, r as u32)[0].clone()
 }
 
 /// A tensor of host vertex positions `[1, V, 3]` (f32).

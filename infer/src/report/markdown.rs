@@ -15,7 +15,7 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
     let mut s = String::new();
     writeln!(s, "# rdsr-eval: `{}` on the `{}` split\n", args.method.name(), args.split).unwrap();
     writeln!(s, "* Method: `{}`, {}.", args.method.name(), args.method.describe()).unwrap();
-    match crate::refine::config(args.method, &args.refinement()).map_or(0, |c| c.steps) {
+    match outcome.refine_steps {
         0 => writeln!(s, "* Test-time refinement: none.").unwrap(),
         n => writeln!(
             s,
