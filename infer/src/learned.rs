@@ -37,14 +37,29 @@ impl Learned {
     }
 }
 
+impl Learned {
+    /// The run, also after a panic in another thread (`rdsr-infer serve`
+    /// answers that request 500 and goes on): the networks hold no state
+    /// that a panic halfway through a forward pass could leave wrong.
+    fn run(&self) -> std::sync::MutexGuard<'_, SdRun> {
+        self.run.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
 impl Reconstruct for Learned {
     fn method(&self) -> Method {
         Method::Sdnet
     }
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
         let size = input.sketch.width() as usize;
-        let r = self.run.lock().unwrap().reconstruct(input.sketch.as_raw(), input.mask.as_raw(), size)?;
-        Ok(Prediction { mesh: Mesh::new(r.positions, r.faces), normals: r.normals, regions: 1, unrefined: None })
+        let r = self.run().reconstruct(input.sketch.as_raw(), input.mask.as_raw(), size)?;
+        Ok(Prediction {
+            mesh: Mesh::new(r.positions, r.faces),
+            normals: r.normals,
+            regions: 1,
+            unrefined: None,
+            refine_losses: Vec::new(),
+        })
     }
     fn needs_sketch(&self) -> bool {
         true
@@ -53,9 +68,9 @@ impl Reconstruct for Learned {
         self.median_extent
     }
     fn sr_run(&self) -> Option<PathBuf> {
-        self.run.lock().unwrap().sr_run.clone()
+        self.run().sr_run.clone()
     }
     fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
-        self.run.lock().unwrap().sketch_of(&mesh.positions).map(|v| (v, self.resolution))
+        self.run().sketch_of(&mesh.positions).map(|v| (v, self.resolution))
     }
 }

@@ -11,6 +11,7 @@
 pub mod cli;
 pub mod eval;
 pub mod front;
+pub mod glb;
 pub mod inflate;
 pub mod learned;
 pub mod mesh_out;
@@ -19,6 +20,7 @@ pub mod preview;
 pub mod reconstruct;
 pub mod refine;
 pub mod report;
+pub mod serve;
 pub mod shading;
 pub mod sketch_input;
 pub mod views;

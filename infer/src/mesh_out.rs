@@ -1,5 +1,6 @@
 //! Writing a predicted mesh with its vertex normals: OBJ (`v`, `vn`,
-//! `f a//a b//b c//c`) or binary PLY (formats' writer), atomically.
+//! `f a//a b//b c//c`), binary PLY (formats' writer) or binary glTF
+//! ([`crate::glb`]), atomically.
 
 use glam::DVec3;
 use rdsr_formats::atomic::write_atomic_with;
@@ -12,6 +13,8 @@ use std::path::Path;
 pub enum MeshFormat {
     Obj,
     Ply,
+    /// Binary glTF 2.0 (for web viewers).
+    Glb,
 }
 
 impl MeshFormat {
@@ -19,6 +22,16 @@ impl MeshFormat {
         match self {
             MeshFormat::Obj => "obj",
             MeshFormat::Ply => "ply",
+            MeshFormat::Glb => "glb",
+        }
+    }
+
+    /// The media type of the format (`rdsr-infer serve`'s answers).
+    pub fn media_type(self) -> &'static str {
+        match self {
+            MeshFormat::Obj => "model/obj",
+            MeshFormat::Ply => "application/x-ply",
+            MeshFormat::Glb => "model/gltf-binary",
         }
     }
 }
@@ -40,10 +53,16 @@ pub fn write_obj_with_normals<W: Write>(mesh: &Mesh, normals: &[DVec3], out: &mu
     w.flush()
 }
 
+/// Writes `mesh` with `normals` to `out` in `format`.
+pub fn encode_mesh<W: Write>(mesh: &Mesh, normals: &[DVec3], format: MeshFormat, out: &mut W) -> std::io::Result<()> {
+    match format {
+        MeshFormat::Obj => write_obj_with_normals(mesh, normals, out),
+        MeshFormat::Ply => rdsr_formats::ply::write_ply(mesh, Some(normals), &[], out),
+        MeshFormat::Glb => out.write_all(&crate::glb::encode_glb(mesh, normals).map_err(std::io::Error::other)?),
+    }
+}
+
 /// Writes `mesh` with `normals` to `path` in `format`, atomically.
 pub fn write_mesh(path: &Path, mesh: &Mesh, normals: &[DVec3], format: MeshFormat) -> std::io::Result<()> {
-    write_atomic_with(path, |f| match format {
-        MeshFormat::Obj => write_obj_with_normals(mesh, normals, f),
-        MeshFormat::Ply => rdsr_formats::ply::write_ply(mesh, Some(normals), &[], f),
-    })
+    write_atomic_with(path, |f| encode_mesh(mesh, normals, format, f))
 }

@@ -65,6 +65,17 @@ pub struct Prediction {
     pub regions: usize,
     /// The mesh before test-time refinement (`--refine`), when it was refined.
     pub unrefined: Option<Mesh>,
+    /// The refinement's loss before each step and after the last (empty when not refined).
+    pub refine_losses: Vec<f64>,
+}
+
+/// What one reconstruction may change and report: the refinement's steps
+/// (instead of the reconstructor's own) and its progress (`rdsr-infer serve`).
+#[derive(Default)]
+pub struct Options<'a> {
+    pub refine_steps: Option<usize>,
+    /// See [`rdsr_train::refine::Run::progress`]: false cancels.
+    pub progress: Option<&'a (dyn Fn(usize, usize) -> bool + Sync)>,
 }
 
 /// A way to turn a prepared drawing into a mesh. Implementations are
@@ -74,6 +85,10 @@ pub trait Reconstruct: Send + Sync {
     fn method(&self) -> Method;
     /// The mesh of `input` (its sketch and silhouette, 128x128).
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction>;
+    /// The mesh of `input` as `options` say; only refinement reads them.
+    fn reconstruct_with(&self, input: &Prepared, _options: &Options<'_>) -> Result<Prediction> {
+        self.reconstruct(input)
+    }
     /// Whether it reads the sketch (else only the silhouette).
     fn needs_sketch(&self) -> bool {
         false
@@ -107,7 +122,13 @@ impl Reconstruct for Inflation {
     }
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
         let i = inflate(&input.mask, &self.0)?;
-        Ok(Prediction { mesh: i.mesh, normals: i.normals, regions: i.regions, unrefined: None })
+        Ok(Prediction {
+            mesh: i.mesh,
+            normals: i.normals,
+            regions: i.regions,
+            unrefined: None,
+            refine_losses: Vec::new(),
+        })
     }
 }
 
@@ -135,6 +156,6 @@ impl Reconstruct for Sphere {
     }
     fn reconstruct(&self, _input: &Prepared) -> Result<Prediction> {
         let (mesh, normals) = sphere_mesh();
-        Ok(Prediction { mesh, normals, regions: 1, unrefined: None })
+        Ok(Prediction { mesh, normals, regions: 1, unrefined: None, refine_losses: Vec::new() })
     }
 }

@@ -4,17 +4,20 @@
 //! SR-Net's sketch of the mesh against the drawing (Eq. 9) when there is an
 //! SR-Net (a learned model's own, or `--sr RUN`), and Eq. 12-14.
 
-use crate::reconstruct::{Method, Prediction, Reconstruct};
+use crate::reconstruct::{Method, Options, Prediction, Reconstruct};
 use crate::sketch_input::Prepared;
 use anyhow::{Context as _, Result};
 use rdsr_formats::Mesh;
-use rdsr_train::refine::{RefineConfig, Refiner};
+use rdsr_train::refine::{RefineConfig, Refiner, Run};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// A reconstruction refined by a [`Refiner`].
 pub struct Refined {
     inner: Box<dyn Reconstruct>,
-    refiner: Refiner,
+    refiner: Arc<Refiner>,
+    /// The inflation whose front normals are the normal prior's target.
+    inflation: crate::inflate::InflateConfig,
 }
 
 /// The steps of `--refine` when it is not given: [`rdsr_train::refine::DEFAULT_STEPS`]
@@ -58,7 +61,7 @@ pub fn load(
     if args.sr.is_some() && config.steps == 0 {
         anyhow::bail!("--sr is the SR-Net of refinement: give --refine N (N > 0) with it");
     }
-    wrap(method.load(model, inflation)?, config, args.sr.as_deref())
+    wrap(method.load(model, inflation.clone())?, config, args.sr.as_deref(), inflation)
 }
 
 /// The refinement `args` ask of `method`: `--refine-config`'s file (else
@@ -78,13 +81,29 @@ pub fn config(method: Method, args: &RefineArgs) -> Result<RefineConfig> {
 /// `rec` refined by `config` (itself when its `steps` is 0). The SR-Net
 /// of the sketch term is `sr`, else the learned model's own; without
 /// either, the silhouette and the regularisers alone refine it.
-pub fn wrap(rec: Box<dyn Reconstruct>, config: RefineConfig, sr: Option<&Path>) -> Result<Box<dyn Reconstruct>> {
+/// The normal prior's target is the silhouette inflated by `inflation`.
+pub fn wrap(
+    rec: Box<dyn Reconstruct>,
+    config: RefineConfig,
+    sr: Option<&Path>,
+    inflation: crate::inflate::InflateConfig,
+) -> Result<Box<dyn Reconstruct>> {
     if config.steps == 0 {
         return Ok(rec);
     }
     let sr: Option<PathBuf> = sr.map(Path::to_path_buf).or_else(|| rec.sr_run());
-    let refiner = Refiner::new(config, sr.as_deref())?;
-    Ok(Box::new(Refined { inner: rec, refiner }))
+    let refiner = Arc::new(Refiner::new(config, sr.as_deref())?);
+    Ok(refinable(rec, refiner, inflation))
+}
+
+/// `rec` refined by `refiner` (which may be shared), also when its config
+/// has 0 steps: [`Options::refine_steps`] then still turns refinement on.
+pub fn refinable(
+    rec: Box<dyn Reconstruct>,
+    refiner: Arc<Refiner>,
+    inflation: crate::inflate::InflateConfig,
+) -> Box<dyn Reconstruct> {
+    Box::new(Refined { inner: rec, refiner, inflation })
 }
 
 impl Reconstruct for Refined {
@@ -92,14 +111,36 @@ impl Reconstruct for Refined {
         self.inner.method()
     }
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
-        let p = self.inner.reconstruct(input)?;
+        self.reconstruct_with(input, &Options::default())
+    }
+    fn reconstruct_with(&self, input: &Prepared, options: &Options<'_>) -> Result<Prediction> {
+        let steps = options.refine_steps.unwrap_or(self.refiner.config.steps);
+        let p = self.inner.reconstruct_with(input, options)?;
+        if steps == 0 {
+            return Ok(p);
+        }
         let size = input.mask.width() as usize;
+        let prior = match self.refiner.uses_normal_prior() {
+            true => Some(crate::inflate::inflate(&input.mask, &self.inflation)?.mesh),
+            false => None,
+        };
+        let run = Run {
+            steps: Some(steps),
+            prior: prior.as_ref().map(|m| (&m.positions[..], &m.faces[..])),
+            progress: options.progress,
+        };
         let r = self
             .refiner
-            .refine(&p.mesh.positions, &p.mesh.faces, input.sketch.as_raw(), input.mask.as_raw(), size)
+            .refine(&p.mesh.positions, &p.mesh.faces, input.sketch.as_raw(), input.mask.as_raw(), size, &run)
             .with_context(|| format!("refining the {} mesh", self.inner.method().name()))?;
         let mesh = Mesh::new(r.positions, p.mesh.faces.clone());
-        Ok(Prediction { mesh, normals: r.normals, regions: p.regions, unrefined: Some(p.mesh) })
+        Ok(Prediction {
+            mesh,
+            normals: r.normals,
+            regions: p.regions,
+            unrefined: Some(p.mesh),
+            refine_losses: r.losses,
+        })
     }
     fn needs_sketch(&self) -> bool {
         self.inner.needs_sketch() || self.refiner.uses_sketch()

@@ -18,7 +18,7 @@
 use crate::engine::{points, to_host};
 use crate::fit::Offsets;
 use crate::losses::regular::{edge_length2, laplacian_l1, normal_consistency};
-use crate::losses::sd::{inner_mask, mask_tensor, masked_l1_image_mean, weighted_iou_loss};
+use crate::losses::sd::{inner_mask, mask_tensor, masked_l1, masked_l1_image_mean, weighted_iou_loss};
 use crate::losses::sr::channel;
 use crate::nets::unet::{SrNet, SKETCH};
 use crate::render::{vertex_normals, Renderer};
@@ -50,6 +50,14 @@ pub struct RefineConfig {
     pub laplacian_weight: f64,
     pub edge_weight: f64,
     pub normal_weight: f64,
+    /// The front normal map of a prior mesh for the same drawing (the
+    /// silhouette's inflation, `infer::inflate`) as a target: masked L1 of
+    /// the two normal maps at the silhouette's resolution, where both
+    /// meshes and the drawing cover a pixel. Shape from silhouette's
+    /// roundness prior (Igarashi et al. 1999's Teddy; Monster Mash): a rim's
+    /// normal is perpendicular to the view, and a thin part is round, not a
+    /// fin. 0 turns it off.
+    pub normal_prior_weight: f64,
     /// Eq. 12-13 on the displacement from the starting mesh (a smooth
     /// deformation that keeps the prediction's own detail) instead of on
     /// the mesh (which also smooths and shrinks what it was given).
@@ -75,6 +83,7 @@ impl Default for RefineConfig {
             laplacian_weight: 5.0,
             edge_weight: 0.2,
             normal_weight: 0.3,
+            normal_prior_weight: 0.0,
             regularise_displacement: true,
         }
     }
@@ -96,6 +105,23 @@ pub struct Refined {
     pub normals: Vec<DVec3>,
     pub losses: Vec<f64>,
 }
+
+/// What one refinement does beyond the refiner's config.
+#[derive(Default)]
+pub struct Run<'a> {
+    /// Steps instead of the config's.
+    pub steps: Option<usize>,
+    /// The normal prior's mesh (positions, faces), when the prior is on.
+    pub prior: Option<(&'a [DVec3], &'a [[u32; 3]])>,
+    /// Called with (step, steps) before each step and after the last; false
+    /// stops the refinement with [`Cancelled`] (a superseded request).
+    pub progress: Option<&'a (dyn Fn(usize, usize) -> bool + Sync)>,
+}
+
+/// A refinement stopped by its progress callback.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("cancelled")]
+pub struct Cancelled;
 
 /// The frozen SR-Net of the sketch term, on the refiner's autodiff device.
 struct Sketcher {
@@ -157,8 +183,14 @@ impl Refiner {
         Ok((to_host(channel(&s.net.forward(f.normal), SKETCH)).map_err(err)?, s.resolution))
     }
 
+    /// Whether the normal prior is on (a prior mesh is wanted).
+    pub fn uses_normal_prior(&self) -> bool {
+        self.config.normal_prior_weight > 0.0
+    }
+
     /// Refines a mesh in the front camera's frame against a drawing's
-    /// sketch and mask (`size x size` L8, 255 = line / object).
+    /// sketch and mask (`size x size` L8, 255 = line / object), as `run`
+    /// says (steps, the normal prior's mesh, progress).
     pub fn refine(
         &self,
         positions: &[DVec3],
@@ -166,8 +198,10 @@ impl Refiner {
         sketch: &[u8],
         mask: &[u8],
         size: usize,
+        run: &Run<'_>,
     ) -> Result<Refined> {
-        let c = &self.config;
+        let c = &RefineConfig { steps: run.steps.unwrap_or(self.config.steps), ..self.config.clone() };
+        let prior = run.prior;
         let rs = c.silhouette_resolution;
         let rk = self.sketcher.as_ref().map_or(rs, |s| s.resolution);
         if sketch.len() != size * size || mask.len() != size * size {
@@ -190,6 +224,22 @@ impl Refiner {
             let inner = inner_mask(&m, r);
             (mask_tensor(crate::data::reduce_l8(sketch, size, r, true), 1, r, ad), inner)
         });
+        let normal_prior = match prior.filter(|_| self.uses_normal_prior()) {
+            Some((p, f)) => {
+                let front = front_camera(rs);
+                let r = Renderer::new(p.len(), f.to_vec(), &[front.clone()], &front, soft, ad)?;
+                let target = r.front(positions_tensor(p, ad))?;
+                let own = Renderer::new(nv, template.faces.clone(), &[front.clone()], &front, soft, ad)?;
+                let both: Vec<f32> = crate::data::reduce_l8(mask, size, rs, false)
+                    .iter()
+                    .zip(to_host(target.mask)?)
+                    .map(|(a, b)| a * b)
+                    .collect();
+                Some((own, target.normal.detach(), both))
+            }
+            None if self.uses_normal_prior() => bail!("the normal prior is on but no prior mesh was given"),
+            None => None,
+        };
         let mut model = Offsets { delta: Param::from_tensor(Tensor::zeros([1, nv, 3], ad)) };
         let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
         let mut losses = Vec::with_capacity(c.steps + 1);
@@ -207,6 +257,12 @@ impl Refiner {
                 let term = masked_l1_image_mean(drawn, target.clone(), mask_tensor(m, 1, r, ad));
                 loss = loss + term.mul_scalar(c.sketch_weight);
             }
+            if let Some((own, target, both)) = &normal_prior {
+                let f = own.front(verts.clone())?;
+                let m: Vec<f32> = both.iter().zip(to_host(f.mask)?).map(|(a, b)| a * b).collect();
+                let term = masked_l1(f.normal, target.clone(), mask_tensor(m, 1, rs, ad));
+                loss = loss + term.mul_scalar(c.normal_prior_weight);
+            }
             let smooth = if c.regularise_displacement { model.delta.val() } else { verts.clone() };
             loss = loss
                 + laplacian_l1(&topo, smooth.clone()).mul_scalar(c.laplacian_weight)
@@ -217,6 +273,11 @@ impl Refiner {
                 bail!("refinement: the loss is {value} at step {step}");
             }
             losses.push(value);
+            if let Some(progress) = run.progress {
+                if !progress(step, c.steps) {
+                    return Err(Cancelled.into());
+                }
+            }
             if step == c.steps {
                 break;
             }

@@ -1,0 +1,329 @@
+//! The HTTP API (docs/serve.md): `POST /api/reconstruct`, the kept
+//! results, progress, health and info, and the page. Every error is a JSON
+//! `{"error": ..., "status": ...}` with its status; a panic in a
+//! reconstruction is answered 500 and the server goes on.
+
+use super::service::{Failure, Outcome, Request, Service};
+use crate::mesh_out::MeshFormat;
+use crate::reconstruct::Method;
+use axum::body::Bytes;
+use axum::extract::rejection::{BytesRejection, QueryRejection};
+use axum::extract::{DefaultBodyLimit, Path, Query, State};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::Router;
+use serde::Deserialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The info header of a reconstruction's answer (JSON, ASCII).
+pub const INFO_HEADER: &str = "x-rdsr-info";
+
+/// The routes over `service`.
+pub fn router(service: Arc<Service>) -> Router {
+    let limit = service.limits.max_body_bytes;
+    Router::new()
+        .route("/", get(super::page::index))
+        .route("/static/{*path}", get(super::page::asset))
+        .route("/api/health", get(health))
+        .route("/api/info", get(info))
+        .route("/api/reconstruct", post(reconstruct))
+        .route("/api/progress/{id}", get(progress))
+        .route("/api/result/{id}", get(result_info))
+        .route("/api/result/{id}/mesh", get(result_mesh))
+        .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page or endpoint".into()) })
+        .layer(DefaultBodyLimit::max(limit))
+        .with_state(service)
+}
+
+/// A JSON error answer.
+pub fn error(status: StatusCode, message: String) -> Response {
+    let body = serde_json::json!({ "error": message, "status": status.as_u16() });
+    (status, [(header::CONTENT_TYPE, "application/json")], body.to_string()).into_response()
+}
+
+async fn health() -> Response {
+    ([(header::CONTENT_TYPE, "application/json")], r#"{"status":"ok"}"#).into_response()
+}
+
+async fn info(State(s): State<Arc<Service>>) -> Response {
+    let mut v = s.info.clone();
+    let l = &s.limits;
+    let (admitted, working) = s.gate.load(l);
+    let served: Vec<_> = s
+        .methods
+        .iter()
+        .map(|m| {
+            serde_json::json!({
+                "method": m.reconstructor.method().name(),
+                "refine_steps": m.refine_steps,
+                "target_extent_px": m.sketch.target_extent_px,
+                "sr_sketch": m.reconstructor.sr_run().is_some(),
+            })
+        })
+        .collect();
+    let extra = serde_json::json!({
+        "name": "rdsr-infer serve",
+        "version": env!("CARGO_PKG_VERSION"),
+        "method": s.default_method.name(),
+        "methods": served,
+        "input": { "size_px": 128, "line_width_px": crate::sketch_input::SketchConfig::default().line_width_px },
+        "limits": {
+            "workers": l.workers,
+            "queue": l.queue,
+            "timeout_s": l.timeout.as_secs_f64(),
+            "max_body_bytes": l.max_body_bytes,
+            "max_refine_steps": l.max_refine_steps,
+            "max_side_px": crate::sketch_input::SketchConfig::default().max_side_px,
+            "max_pixels": crate::sketch_input::SketchConfig::default().max_pixels,
+        },
+        "load": { "admitted": admitted, "reconstructing": working },
+    });
+    if let (Some(o), serde_json::Value::Object(e)) = (v.as_object_mut(), extra) {
+        o.extend(e);
+    }
+    axum::Json(v).into_response()
+}
+
+/// The query of `POST /api/reconstruct`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReconstructQuery {
+    pub method: Option<String>,
+    pub refine: Option<usize>,
+    pub format: Option<String>,
+    /// `1` or `true`: the pictures and losses in the info too.
+    pub detail: Option<String>,
+    /// The client's name for the request, for `GET /api/progress/{id}`.
+    pub id: Option<String>,
+}
+
+/// The request a query asks for, or why not (400 / 422).
+fn request(s: &Service, q: ReconstructQuery) -> Result<Request, Response> {
+    let bad = |m: String| Err(error(StatusCode::UNPROCESSABLE_ENTITY, m));
+    let method = match q.method.as_deref() {
+        None => s.default_method,
+        Some(name) => match <Method as clap::ValueEnum>::from_str(name, true) {
+            Ok(m) => m,
+            Err(_) => return bad(format!("unknown method {name:?} (sdnet, inflate or sphere)")),
+        },
+    };
+    let format = format_of(q.format.as_deref()).map_err(|m| error(StatusCode::UNPROCESSABLE_ENTITY, m))?;
+    if let Some(n) = q.refine.filter(|&n| n > s.limits.max_refine_steps) {
+        return bad(format!("refine={n} is above this server's limit of {} steps", s.limits.max_refine_steps));
+    }
+    let detail = matches!(q.detail.as_deref(), Some("1" | "true"));
+    if let Some(id) = &q.id {
+        if id.is_empty() || id.len() > 64 || !id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_') {
+            return bad("id must be 1-64 characters of A-Z, a-z, 0-9, - and _".into());
+        }
+    }
+    Ok(Request { method, refine: q.refine, format, detail, id: q.id })
+}
+
+/// The mesh format a query names (`obj` when it names none).
+fn format_of(name: Option<&str>) -> Result<MeshFormat, String> {
+    let name = name.unwrap_or("obj");
+    <MeshFormat as clap::ValueEnum>::from_str(name, false)
+        .map_err(|_| format!("unknown format {name:?} (obj, ply or glb)"))
+}
+
+/// Sets its flag when dropped: the handler's future is dropped when the
+/// client goes away (a superseded request), and the work then stops at its
+/// next refinement step.
+struct CancelOnDrop(Arc<AtomicBool>);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+async fn reconstruct(
+    State(s): State<Arc<Service>>,
+    query: Result<Query<ReconstructQuery>, QueryRejection>,
+    body: Result<Bytes, BytesRejection>,
+) -> Response {
+    let t0 = Instant::now();
+    let query = match query {
+        Ok(Query(q)) => q,
+        Err(e) => return error(StatusCode::BAD_REQUEST, format!("bad query: {}", e.body_text())),
+    };
+    let body = match body {
+        Ok(b) => b,
+        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+            return error(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                format!("the request body is above this server's limit of {} bytes", s.limits.max_body_bytes),
+            )
+        }
+        Err(e) => return error(e.status(), format!("reading the request body: {}", e.body_text())),
+    };
+    let request = match request(&s, query) {
+        Ok(r) => r,
+        Err(answer) => return answer,
+    };
+    if body.is_empty() {
+        return error(StatusCode::UNPROCESSABLE_ENTITY, "the request body is empty: send a PNG or JPEG drawing".into());
+    }
+    let Some(place) = s.gate.admit() else {
+        let mut r = error(
+            StatusCode::SERVICE_UNAVAILABLE,
+            format!(
+                "busy: {} reconstructions running and {} waiting; try again shortly",
+                s.limits.workers, s.limits.queue
+            ),
+        );
+        r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+        return r;
+    };
+    s.set_progress(request.id.as_deref(), "queued", 0, 0);
+    let answer = run(&s, place, body, &request, t0).await;
+    if let Some(id) = &request.id {
+        // The progress of a finished request is not kept (the answer has it all).
+        s.progress.lock().unwrap_or_else(std::sync::PoisonError::into_inner).remove(id);
+    }
+    if !s.quiet {
+        let status = answer.status();
+        eprintln!(
+            "rdsr-infer serve: POST /api/reconstruct method={} format={} {} in {:.0} ms",
+            request.method.name(),
+            request.format.extension(),
+            status.as_u16(),
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+    }
+    answer
+}
+
+/// Waits for a worker and runs the request on the blocking pool, within
+/// the request's time.
+async fn run(s: &Arc<Service>, place: super::limits::Place, body: Bytes, request: &Request, t0: Instant) -> Response {
+    let timeout = s.limits.timeout;
+    let timed_out = || {
+        error(
+            StatusCode::GATEWAY_TIMEOUT,
+            format!("the reconstruction took longer than this server's limit of {:.0} s", timeout.as_secs_f64()),
+        )
+    };
+    let Ok(place) = tokio::time::timeout(timeout, s.gate.work(place)).await else {
+        return timed_out();
+    };
+    let queued_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let _guard = CancelOnDrop(cancel.clone());
+    let (service, req, flag) = (s.clone(), request.clone(), cancel.clone());
+    let work = tokio::task::spawn_blocking(move || {
+        let _place = place;
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            service.reconstruct(&body, &req, &|| flag.load(Ordering::Relaxed), queued_ms)
+        }))
+    });
+    let left = timeout.saturating_sub(t0.elapsed());
+    match tokio::time::timeout(left, work).await {
+        Err(_) => {
+            cancel.store(true, Ordering::Relaxed);
+            timed_out()
+        }
+        Ok(Err(join)) => error(StatusCode::INTERNAL_SERVER_ERROR, format!("the reconstruction stopped: {join}")),
+        Ok(Ok(Err(panic))) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic".into());
+            error(StatusCode::INTERNAL_SERVER_ERROR, format!("internal error in the reconstruction: {what}"))
+        }
+        Ok(Ok(Ok(Err(failure)))) => match failure {
+            Failure::Sketch(e) => error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
+            Failure::Unprocessable(m) => error(StatusCode::UNPROCESSABLE_ENTITY, m),
+            Failure::Cancelled => timed_out(),
+            Failure::Internal(m) => error(StatusCode::INTERNAL_SERVER_ERROR, m),
+        },
+        Ok(Ok(Ok(Ok(outcome)))) => mesh_answer(&outcome, request.format, &outcome.body),
+    }
+}
+
+/// A mesh answer: the bytes, their media type and the info header.
+fn mesh_answer(outcome: &Outcome, format: MeshFormat, body: &[u8]) -> Response {
+    let mut headers = HeaderMap::new();
+    headers.insert(header::CONTENT_TYPE, HeaderValue::from_static(format.media_type()));
+    let name = format!("attachment; filename=\"rdsr-{}.{}\"", outcome.info.id, format.extension());
+    if let Ok(v) = HeaderValue::from_str(&name) {
+        headers.insert(header::CONTENT_DISPOSITION, v);
+    }
+    let json = ascii_json(&serde_json::to_string(&outcome.info).unwrap_or_default());
+    if let Ok(v) = HeaderValue::from_str(&json) {
+        headers.insert(INFO_HEADER, v);
+    }
+    (StatusCode::OK, headers, body.to_vec()).into_response()
+}
+
+/// JSON text with every non-ASCII character escaped (`\uXXXX`), so that it
+/// is a valid header value.
+fn ascii_json(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_ascii() {
+            out.push(c);
+        } else {
+            let mut units = [0u16; 2];
+            for u in c.encode_utf16(&mut units) {
+                out.push_str(&format!("\\u{u:04x}"));
+            }
+        }
+    }
+    out
+}
+
+async fn progress(State(s): State<Arc<Service>>, Path(id): Path<String>) -> Response {
+    let p = s.progress.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get(&id).cloned();
+    match p {
+        Some(p) => axum::Json(p).into_response(),
+        None => error(StatusCode::NOT_FOUND, format!("no request {id:?} is running")),
+    }
+}
+
+fn kept(s: &Service, id: &str) -> Result<Arc<Outcome>, Response> {
+    id.parse::<u64>().ok().and_then(|n| s.result(n)).ok_or_else(|| {
+        error(StatusCode::NOT_FOUND, format!("no result {id:?} (the server keeps the last {})", s.limits.results_kept))
+    })
+}
+
+async fn result_info(State(s): State<Arc<Service>>, Path(id): Path<String>) -> Response {
+    match kept(&s, &id) {
+        Ok(o) => axum::Json(&o.info).into_response(),
+        Err(r) => r,
+    }
+}
+
+/// The query of `GET /api/result/{id}/mesh`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshQuery {
+    pub format: Option<String>,
+}
+
+async fn result_mesh(
+    State(s): State<Arc<Service>>,
+    Path(id): Path<String>,
+    query: Result<Query<MeshQuery>, QueryRejection>,
+) -> Response {
+    let o = match kept(&s, &id) {
+        Ok(o) => o,
+        Err(r) => return r,
+    };
+    let format = match query.map(|q| format_of(q.format.as_deref())) {
+        Ok(Ok(f)) => f,
+        Ok(Err(m)) => return error(StatusCode::UNPROCESSABLE_ENTITY, m),
+        Err(e) => return error(StatusCode::BAD_REQUEST, format!("bad query: {}", e.body_text())),
+    };
+    let mut body = Vec::new();
+    let p = &o.prediction;
+    if let Err(e) = crate::mesh_out::encode_mesh(&p.mesh, &p.normals, format, &mut body) {
+        return error(StatusCode::INTERNAL_SERVER_ERROR, format!("encoding the mesh: {e}"));
+    }
+    mesh_answer(&o, format, &body)
+}
