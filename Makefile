@@ -45,7 +45,7 @@ export COLLECTION OUT CONFIG NPR_CONFIG BIN
 KEEP := $(if $(KEEP_GOING),--keep-going,)
 BINS := $(BIN)/rdsr-prep $(BIN)/rdsr-views $(BIN)/rdsr-npr $(BIN)/rdsr-render $(BIN)/rdsr-preview $(BIN)/rdsr-eval $(BIN)/rdsr-infer $(BIN)/rdsr-train
 
-.PHONY: fourleg all preview eval eval-inflate eval-sphere prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr train-sd reconstruct test test-rust test-python bench bench-train bench-soft bench-sd bench-fit fuzz fetch-psb zoo clean venv
+.PHONY: fourleg all preview eval eval-inflate eval-sphere prep views sketches render prep-objects views-objects sketches-objects render-objects bins train-bin train-sr train-sd reconstruct test test-rust test-python bench bench-train bench-soft bench-sd bench-fit bench-serve fuzz fetch-psb zoo clean venv
 
 # The main job: the shards, their contact sheet, and the inflation
 # baseline's evaluation on the test split (OUT/eval/inflate/report.md).
@@ -185,6 +185,12 @@ bench: bins $(VENV)/.done
 	+$(MAKE) --no-print-directory bench-soft
 	+$(MAKE) --no-print-directory bench-sd
 	+$(MAKE) --no-print-directory bench-fit
+	+$(MAKE) --no-print-directory bench-serve
+
+# `rdsr-infer serve` under a bounded load on loopback (300 requests from 8
+# clients, the inflation and the shipped model) -> tests/bench/results/serve.md.
+bench-serve: bins $(VENV)/.done
+	$(VENV)/bin/python tests/bench/serve_load.py
 
 # `rdsr-train fit` on one view of each psb-sample object, antialiased outline
 # against SoftRas' union, measured on the hard silhouettes -> tests/bench/results/fit.md.

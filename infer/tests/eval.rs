@@ -177,7 +177,7 @@ fn inflate_and_sphere_write_every_output_and_inflate_wins_where_it_should() {
     // inflate lower on 18 of these 54 samples (36 of 108 in the full split).
     assert!(
         depth < n / 2,
-        "inflate now beats the sphere's depth error on {depth}/{n}: update this test and the README"
+        "inflate now beats the sphere's depth error on {depth}/{n}: update this test and docs/eval.md"
     );
 }
 

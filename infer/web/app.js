@@ -252,8 +252,7 @@ state.viewerCoverage = () => {
   const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
   const px = new Uint8Array(w * h * 4);
   gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
-  const bg = new THREE.Color(CLEAR);
-  const [r, g, b] = [bg.r, bg.g, bg.b].map((v) => Math.round(v * 255));
+  const [r, g, b] = [16, 8, 0].map((shift) => (CLEAR >> shift) & 255);   // the sRGB bytes it is drawn with
   let n = 0;
   for (let i = 0; i < px.length; i += 4) {
     if (Math.abs(px[i] - r) + Math.abs(px[i + 1] - g) + Math.abs(px[i + 2] - b) > 12) n++;

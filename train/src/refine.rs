@@ -7,7 +7,9 @@
 //! * Eq. 9: the frozen SR-Net's sketch of the mesh's front normal map
 //!   against the drawing, on the inner mask m' (the drawing's mask and the
 //!   mesh's own, each eroded by a pixel), when an SR-Net is given;
-//! * Eq. 12-14 on the mesh's own topology.
+//! * Eq. 12-14 on the mesh's own topology;
+//! * a normal prior: the front normal map of the silhouette's inflation
+//!   (the caller's prior mesh), where both meshes cover the drawing.
 //!
 //! Eq. 10-11 (the perceptual term on the line mask m) are left out: the CPU
 //! presets have no VGG16 weights (`vgg_weights = ""`), and random frozen
@@ -56,7 +58,10 @@ pub struct RefineConfig {
     /// meshes and the drawing cover a pixel. Shape from silhouette's
     /// roundness prior (Igarashi et al. 1999's Teddy; Monster Mash): a rim's
     /// normal is perpendicular to the view, and a thin part is round, not a
-    /// fin. 0 turns it off.
+    /// fin. 0 turns it off. 0.1 lowered every error on the four-legs
+    /// validation split (normal distance 46.7 to 45.3 degrees, Chamfer-L2
+    /// 8.03e-3 to 7.92e-3; 0.3 and 1 less so on the normals;
+    /// `tests/bench/results/learning.md` section 9).
     pub normal_prior_weight: f64,
     /// Eq. 12-13 on the displacement from the starting mesh (a smooth
     /// deformation that keeps the prediction's own detail) instead of on
@@ -83,7 +88,7 @@ impl Default for RefineConfig {
             laplacian_weight: 5.0,
             edge_weight: 0.2,
             normal_weight: 0.3,
-            normal_prior_weight: 0.0,
+            normal_prior_weight: 0.1,
             regularise_displacement: true,
         }
     }

@@ -7,7 +7,7 @@
 use glam::DVec3;
 use rdsr_formats::frame::six_cameras;
 use rdsr_formats::measure::metrics::mask_iou;
-use rdsr_train::refine::{RefineConfig, Refiner};
+use rdsr_train::refine::{Cancelled, RefineConfig, Refiner, Run};
 use rdsr_train::render::Renderer;
 use rdsr_train::template::Template;
 
@@ -34,10 +34,10 @@ fn refinement_moves_a_mesh_onto_the_drawings_silhouette() {
     let mask: Vec<u8> = truth.iter().map(|&b| if b { 255 } else { 0 }).collect();
     let (start, faces) = sphere(DVec3::splat(0.4), DVec3::ZERO);
     let before = mask_iou(&front_mask(&start, &faces), &truth);
-    let refiner =
-        Refiner::new(RefineConfig { steps: 80, learning_rate: 5e-3, ..RefineConfig::default() }, None).unwrap();
+    let config = RefineConfig { steps: 80, learning_rate: 5e-3, normal_prior_weight: 0.0, ..RefineConfig::default() };
+    let refiner = Refiner::new(config, None).unwrap();
     assert!(!refiner.uses_sketch());
-    let r = refiner.refine(&start, &faces, &vec![0; SIZE * SIZE], &mask, SIZE).unwrap();
+    let r = refiner.refine(&start, &faces, &vec![0; SIZE * SIZE], &mask, SIZE, &Run::default()).unwrap();
     let after = front_mask(&r.positions, &faces);
     let iou = mask_iou(&after, &truth);
     let count = |m: &[bool]| m.iter().filter(|&&b| b).count() as f64;
@@ -55,28 +55,95 @@ fn refinement_moves_a_mesh_onto_the_drawings_silhouette() {
     assert_eq!(r.normals.len(), start.len());
     assert!(r.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-3));
     // Deterministic: the same input gives the same vertices.
-    let again = refiner.refine(&start, &faces, &vec![0; SIZE * SIZE], &mask, SIZE).unwrap();
+    let again = refiner.refine(&start, &faces, &vec![0; SIZE * SIZE], &mask, SIZE, &Run::default()).unwrap();
     assert_eq!(again.positions, r.positions);
 }
 
 #[test]
 fn bad_meshes_and_inputs_are_errors() {
     let (p, f) = sphere(DVec3::splat(0.4), DVec3::ZERO);
-    let refiner = Refiner::new(RefineConfig { steps: 2, ..RefineConfig::default() }, None).unwrap();
+    let refiner =
+        Refiner::new(RefineConfig { steps: 2, normal_prior_weight: 0.0, ..RefineConfig::default() }, None).unwrap();
+    let none = Run::default();
     let blank = vec![0u8; SIZE * SIZE];
     let mut bad = f.clone();
     bad[3][1] = p.len() as u32;
-    let e = refiner.refine(&p, &bad, &blank, &blank, SIZE).err().unwrap().to_string();
+    let e = refiner.refine(&p, &bad, &blank, &blank, SIZE, &none).err().unwrap().to_string();
     assert!(e.contains("face 3 refers to vertex"), "{e}");
-    let e = refiner.refine(&p, &f, &blank[1..], &blank, SIZE).err().unwrap().to_string();
+    let e = refiner.refine(&p, &f, &blank[1..], &blank, SIZE, &none).err().unwrap().to_string();
     assert!(e.contains("128x128"), "{e}");
-    let e = refiner.refine(&[], &[], &blank, &blank, SIZE).err().unwrap().to_string();
+    let e = refiner.refine(&[], &[], &blank, &blank, SIZE, &none).err().unwrap().to_string();
     assert!(e.contains("empty"), "{e}");
-    let e = refiner.refine(&p, &f, &vec![0; 100 * 100], &vec![0; 100 * 100], 100).err().unwrap().to_string();
+    let e = refiner.refine(&p, &f, &vec![0; 100 * 100], &vec![0; 100 * 100], 100, &none).err().unwrap().to_string();
     assert!(e.contains("not a multiple"), "{e}");
     let e =
         Refiner::new(RefineConfig { learning_rate: 0.0, ..RefineConfig::default() }, None).err().unwrap().to_string();
     assert!(e.contains("learning rate"), "{e}");
     let e = Refiner::new(RefineConfig::default(), Some(std::path::Path::new("/nonexistent/sr"))).err().unwrap();
     assert!(format!("{e:#}").contains("/nonexistent/sr"), "{e:#}");
+}
+
+/// The front normal map (camera space, unit) of a mesh, and its mask.
+fn front_normals(positions: &[DVec3], faces: &[[u32; 3]]) -> (Vec<DVec3>, Vec<bool>) {
+    let cams = six_cameras(3.0, 50.0, SIZE as u32, SIZE as u32);
+    let device = rdsr_train::backend::Backend::Flex.device();
+    let r = Renderer::new(positions.len(), faces.to_vec(), &cams[..1], &cams[0], Default::default(), &device).unwrap();
+    let f = r.front(rdsr_train::refine::positions_tensor(positions, &device)).unwrap();
+    let n = f.normal.into_data().try_to_vec::<f32>().unwrap();
+    let m = f.mask.into_data().try_to_vec::<f32>().unwrap();
+    let px = SIZE * SIZE;
+    let normals = (0..px)
+        .map(|i| DVec3::new(n[i] as f64, n[px + i] as f64, n[2 * px + i] as f64) * 2.0 - DVec3::ONE)
+        .map(|v| v.normalize_or_zero())
+        .collect();
+    (normals, m.iter().map(|&v| v > 0.5).collect())
+}
+
+/// Mean angle (degrees) between two front normal maps where both cover.
+fn normal_angle(a: &(Vec<DVec3>, Vec<bool>), b: &(Vec<DVec3>, Vec<bool>)) -> f64 {
+    let (mut sum, mut n) = (0.0, 0);
+    for i in 0..a.0.len() {
+        if a.1[i] && b.1[i] {
+            sum += a.0[i].dot(b.0[i]).clamp(-1.0, 1.0).acos().to_degrees();
+            n += 1;
+        }
+    }
+    sum / n as f64
+}
+
+/// The normal prior turns a fin (the right silhouette, flat in depth) round
+/// towards the prior mesh's front normals; without a prior mesh it is an
+/// error; the progress callback sees every step and can cancel.
+#[test]
+fn the_normal_prior_rounds_a_fin_and_progress_can_cancel() {
+    let (round, rf) = sphere(DVec3::new(0.6, 0.35, 0.35), DVec3::ZERO);
+    let (fin, ff) = sphere(DVec3::new(0.6, 0.35, 0.05), DVec3::ZERO);
+    let mask: Vec<u8> = front_mask(&round, &rf).iter().map(|&b| if b { 255 } else { 0 }).collect();
+    let sketch = vec![0u8; SIZE * SIZE];
+    let prior_map = front_normals(&round, &rf);
+    let before = normal_angle(&front_normals(&fin, &ff), &prior_map);
+    let config = RefineConfig { steps: 60, normal_prior_weight: 1.0, ..RefineConfig::default() };
+    let refiner = Refiner::new(config, None).unwrap();
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let progress = |step: usize, steps: usize| {
+        assert_eq!(steps, 60);
+        assert_eq!(step, calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed));
+        true
+    };
+    let run = Run { prior: Some((&round, &rf)), progress: Some(&progress), ..Run::default() };
+    let r = refiner.refine(&fin, &ff, &sketch, &mask, SIZE, &run).unwrap();
+    assert_eq!(calls.into_inner(), 61);
+    let after = normal_angle(&front_normals(&r.positions, &ff), &prior_map);
+    let depth = |p: &[DVec3]| p.iter().map(|v| v.z).fold(f64::MIN, f64::max) - p.iter().map(|v| v.z).fold(f64::MAX, f64::min);
+    eprintln!("front normals against the prior's: {before:.1} -> {after:.1} deg; depth {:.3} -> {:.3}", depth(&fin), depth(&r.positions));
+    assert!(after < 0.6 * before, "the prior did not round the fin: {before:.1} -> {after:.1} deg");
+    assert!(depth(&r.positions) > 2.0 * depth(&fin));
+    // Without the prior's mesh, with the prior on: an error, not a silent skip.
+    let e = refiner.refine(&fin, &ff, &sketch, &mask, SIZE, &Run::default()).err().unwrap().to_string();
+    assert!(e.contains("no prior mesh"), "{e}");
+    // A callback that says stop: Cancelled after its step.
+    let stop = |step: usize, _: usize| step < 3;
+    let run = Run { prior: Some((&round, &rf)), progress: Some(&stop), steps: Some(10) };
+    let e = refiner.refine(&fin, &ff, &sketch, &mask, SIZE, &run).err().unwrap();
+    assert!(e.downcast_ref::<Cancelled>().is_some(), "{e:#}");
 }

@@ -1,7 +1,7 @@
 //! `rdsr-infer`: turn drawings into meshes in the front camera's frame;
 //! `rdsr-infer serve`: the same on a drawing page and an HTTP API.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory as _, Parser, Subcommand};
 use rdsr_infer::cli::{infer_run, InferArgs};
 use rdsr_infer::serve::{serve_run, ServeArgs};
 
@@ -16,8 +16,9 @@ use rdsr_infer::serve::{serve_run, ServeArgs};
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// None only with a subcommand (clap then fills no field of it).
     #[command(flatten)]
-    args: InferArgs,
+    args: Option<InferArgs>,
 }
 
 #[derive(Subcommand)]
@@ -31,6 +32,9 @@ fn main() {
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Serve(args)) => rdsr_formats::stage::exit("rdsr-infer serve", serve_run(&args)),
-        None => rdsr_formats::stage::exit("rdsr-infer", infer_run(&cli.args)),
+        None => match cli.args {
+            Some(args) => rdsr_formats::stage::exit("rdsr-infer", infer_run(&args)),
+            None => Cli::command().print_help().map_or((), |_| std::process::exit(2)),
+        },
     }
 }
