@@ -123,6 +123,7 @@ async function reconstruct() {
   pending = mine;
   const q = new URLSearchParams({ format: 'glb', detail: '1', id, method: $('method').value, refine: $('refine').value });
   state.requests++;
+  state.lastError = null;
   const t0 = performance.now();
   status('reconstructing...');
   $('refine-progress').value = 0;

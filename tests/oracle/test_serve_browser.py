@@ -138,11 +138,36 @@ def draw_and_check(driver, url, name, wait_s):
     return info
 
 
+def wait_answered(driver, n, wait_s):
+    deadline = time.time() + wait_s
+    while driver.execute_script("return window.rdsr.answered") < n:
+        assert time.time() < deadline, f"no answer {n} within {wait_s} s: {driver.find_element('id', 'status').text}"
+        time.sleep(0.2)
+
+
 def test_page_draws_and_shows_the_inflation(browser):
     server, url = start_server("--method", "inflate")
     try:
         info = draw_and_check(browser, url, "inflate", 30)
         assert info["method"] == "inflate"
+        # Undo takes the last stroke away and reconstructs again.
+        browser.find_element("id", "undo").click()
+        wait_answered(browser, 2, 30)
+        # An uploaded file goes through the same path (a dataset sketch: light on dark).
+        sketch = ROOT / "infer" / "tests" / "data" / "fourleg-dachshund_l0_v00.sketch.png"
+        browser.find_element("id", "upload").send_keys(str(sketch))
+        wait_answered(browser, 3, 30)
+        assert browser.execute_script("return window.rdsr.lastError") is None
+        assert browser.execute_script("return window.rdsr.viewerCoverage()") > 0.005
+        # A blank canvas after Clear sends nothing; a drawing of one open line is an error in words.
+        browser.find_element("id", "clear").click()
+        draw(browser, browser.find_element("id", "sketch"), [(-100, 0), (100, 0)])
+        deadline = time.time() + 30
+        while not browser.execute_script("return window.rdsr.lastError"):
+            assert time.time() < deadline, "no error shown for strokes that enclose nothing"
+            time.sleep(0.2)
+        status = browser.find_element("id", "status").text
+        assert "422" in status and "enclose nothing" in status, status
     finally:
         server.kill()
 

@@ -54,15 +54,21 @@ pub struct RefineConfig {
     pub normal_weight: f64,
     /// The front normal map of a prior mesh for the same drawing (the
     /// silhouette's inflation, `infer::inflate`) as a target: masked L1 of
-    /// the two normal maps at the silhouette's resolution, where both
+    /// the two normal maps at `normal_prior_resolution`, where both
     /// meshes and the drawing cover a pixel. Shape from silhouette's
     /// roundness prior (Igarashi et al. 1999's Teddy; Monster Mash): a rim's
     /// normal is perpendicular to the view, and a thin part is round, not a
-    /// fin. 0 turns it off. 0.1 lowered every error on the four-legs
-    /// validation split (normal distance 46.7 to 45.3 degrees, Chamfer-L2
-    /// 8.03e-3 to 7.92e-3; 0.3 and 1 less so on the normals;
-    /// `tests/bench/results/learning.md` section 9).
+    /// fin. 0 turns it off. x 0.1 at 32x32 lowered every error on the
+    /// four-legs validation split (normal distance 46.7 to 46.1 degrees,
+    /// Chamfer-L2 8.03e-3 to 7.89e-3); x 0.3 and x 1 were worse on the
+    /// normals (`tests/bench/results/learning.md` section 9).
     pub normal_prior_weight: f64,
+    /// Pixels of the normal prior's maps (square; the input's size must be
+    /// a multiple). At SR-Net's resolution (32 for the CPU presets) the
+    /// sketch term's front render serves it too, at no extra cost; 64 and
+    /// 128 gained 0.5 and 0.8 degrees more on validation for 40% more time a
+    /// drawing (a second front render and its backward each step).
+    pub normal_prior_resolution: usize,
     /// Eq. 12-13 on the displacement from the starting mesh (a smooth
     /// deformation that keeps the prediction's own detail) instead of on
     /// the mesh (which also smooths and shrinks what it was given).
@@ -89,6 +95,7 @@ impl Default for RefineConfig {
             edge_weight: 0.2,
             normal_weight: 0.3,
             normal_prior_weight: 0.1,
+            normal_prior_resolution: 32,
             regularise_displacement: true,
         }
     }
@@ -229,13 +236,20 @@ impl Refiner {
             let inner = inner_mask(&m, r);
             (mask_tensor(crate::data::reduce_l8(sketch, size, r, true), 1, r, ad), inner)
         });
+        let rp = c.normal_prior_resolution;
+        if self.uses_normal_prior() && (rp == 0 || !size.is_multiple_of(rp)) {
+            bail!("the input's {size}x{size} is not a multiple of the normal prior's {rp}x{rp}");
+        }
         let normal_prior = match prior.filter(|_| self.uses_normal_prior()) {
             Some((p, f)) => {
-                let front = front_camera(rs);
+                let front = front_camera(rp);
                 let r = Renderer::new(p.len(), f.to_vec(), &[front.clone()], &front, soft, ad)?;
                 let target = r.front(positions_tensor(p, ad))?;
-                let own = Renderer::new(nv, template.faces.clone(), &[front.clone()], &front, soft, ad)?;
-                let both: Vec<f32> = crate::data::reduce_l8(mask, size, rs, false)
+                let own = match rp == rk {
+                    true => None,
+                    false => Some(Renderer::new(nv, template.faces.clone(), &[front.clone()], &front, soft, ad)?),
+                };
+                let both: Vec<f32> = crate::data::reduce_l8(mask, size, rp, false)
                     .iter()
                     .zip(to_host(target.mask)?)
                     .map(|(a, b)| a * b)
@@ -252,20 +266,25 @@ impl Refiner {
             let verts = base.clone() + model.delta.val();
             let sil = renderer.silhouettes(verts.clone())?;
             let mut loss = weighted_iou_loss(sil, target_mask.clone(), None).mul_scalar(c.silhouette_weight);
-            if let (Some(s), Some((target, inner))) = (&self.sketcher, &sketch_target) {
-                let f = renderer.front(verts.clone())?;
+            // One front render serves the sketch term and a prior at SR-Net's resolution.
+            let shared = self.sketcher.is_some() || (normal_prior.is_some() && rp == rk);
+            let front = if shared { Some(renderer.front(verts.clone())?) } else { None };
+            if let (Some(s), Some((target, inner)), Some(f)) = (&self.sketcher, &sketch_target, &front) {
                 let r = s.resolution;
                 // m': both masks eroded by a pixel (Eq. 9), as in training.
-                let own = inner_mask(&to_host(f.mask)?, r);
+                let own = inner_mask(&to_host(f.mask.clone())?, r);
                 let m: Vec<f32> = inner.iter().zip(&own).map(|(a, b)| a * b).collect();
-                let drawn = channel(&s.net.forward(f.normal), SKETCH);
+                let drawn = channel(&s.net.forward(f.normal.clone()), SKETCH);
                 let term = masked_l1_image_mean(drawn, target.clone(), mask_tensor(m, 1, r, ad));
                 loss = loss + term.mul_scalar(c.sketch_weight);
             }
             if let Some((own, target, both)) = &normal_prior {
-                let f = own.front(verts.clone())?;
+                let f = match &front {
+                    Some(f) if rp == rk => f.clone(),
+                    _ => own.as_ref().expect("a renderer of its own when not shared").front(verts.clone())?,
+                };
                 let m: Vec<f32> = both.iter().zip(to_host(f.mask)?).map(|(a, b)| a * b).collect();
-                let term = masked_l1(f.normal, target.clone(), mask_tensor(m, 1, rs, ad));
+                let term = masked_l1(f.normal, target.clone(), mask_tensor(m, 1, rp, ad));
                 loss = loss + term.mul_scalar(c.normal_prior_weight);
             }
             let smooth = if c.regularise_displacement { model.delta.val() } else { verts.clone() };

@@ -19,6 +19,7 @@ use std::sync::{Arc, Mutex};
 /// the camera-space shading normal (0 on background, as `normal.png`),
 /// `depth` `[B, 1, H, W]` the camera-space distance along -z (0 on
 /// background), `mask` `[B, 1, H, W]` (1 where a face is seen, no gradient).
+#[derive(Clone)]
 pub struct FrontRender {
     pub normal: Tensor<4>,
     pub depth: Tensor<4>,

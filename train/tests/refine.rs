@@ -111,7 +111,7 @@ fn normal_angle(a: &(Vec<DVec3>, Vec<bool>), b: &(Vec<DVec3>, Vec<bool>)) -> f64
     sum / n as f64
 }
 
-/// The normal prior turns a fin (the right silhouette, flat in depth) round
+/// The normal prior (at its default 32x32) turns a fin (the right silhouette, flat in depth) round
 /// towards the prior mesh's front normals; without a prior mesh it is an
 /// error; the progress callback sees every step and can cancel.
 #[test]
@@ -134,10 +134,15 @@ fn the_normal_prior_rounds_a_fin_and_progress_can_cancel() {
     let r = refiner.refine(&fin, &ff, &sketch, &mask, SIZE, &run).unwrap();
     assert_eq!(calls.into_inner(), 61);
     let after = normal_angle(&front_normals(&r.positions, &ff), &prior_map);
-    let depth = |p: &[DVec3]| p.iter().map(|v| v.z).fold(f64::MIN, f64::max) - p.iter().map(|v| v.z).fold(f64::MAX, f64::min);
-    eprintln!("front normals against the prior's: {before:.1} -> {after:.1} deg; depth {:.3} -> {:.3}", depth(&fin), depth(&r.positions));
+    let depth =
+        |p: &[DVec3]| p.iter().map(|v| v.z).fold(f64::MIN, f64::max) - p.iter().map(|v| v.z).fold(f64::MAX, f64::min);
+    eprintln!(
+        "front normals against the prior's: {before:.1} -> {after:.1} deg; depth {:.3} -> {:.3}",
+        depth(&fin),
+        depth(&r.positions)
+    );
     assert!(after < 0.6 * before, "the prior did not round the fin: {before:.1} -> {after:.1} deg");
-    assert!(depth(&r.positions) > 2.0 * depth(&fin));
+    assert!(depth(&r.positions) > 1.5 * depth(&fin), "the fin did not thicken");
     // Without the prior's mesh, with the prior on: an error, not a silent skip.
     let e = refiner.refine(&fin, &ff, &sketch, &mask, SIZE, &Run::default()).err().unwrap().to_string();
     assert!(e.contains("no prior mesh"), "{e}");

@@ -181,10 +181,8 @@ async fn reconstruct(
     };
     s.set_progress(request.id.as_deref(), "queued", 0, 0);
     let answer = run(&s, place, body, &request, t0).await;
-    if let Some(id) = &request.id {
-        // The progress of a finished request is not kept (the answer has it all).
-        s.progress.lock().unwrap_or_else(std::sync::PoisonError::into_inner).remove(id);
-    }
+    // The progress of an answered request is not kept (the answer has it all).
+    s.forget_progress(request.id.as_deref());
     if !s.quiet {
         let status = answer.status();
         eprintln!(

@@ -47,6 +47,9 @@ pub struct Progress {
     pub state: &'static str,
     pub step: usize,
     pub steps: usize,
+    /// When the request was first seen.
+    #[serde(skip)]
+    pub since: Instant,
 }
 
 /// What a request asks for.
@@ -206,13 +209,23 @@ impl Service {
         self.methods.iter().find(|s| s.reconstructor.method() == m)
     }
 
-    /// Sets the progress of the request named `id`.
+    /// Sets the progress of the request named `id`. Entries older than
+    /// twice the timeout go (those of clients that left before their answer).
     pub fn set_progress(&self, id: Option<&str>, state: &'static str, step: usize, steps: usize) {
         if let Some(id) = id {
-            self.progress
-                .lock()
-                .unwrap_or_else(PoisonError::into_inner)
-                .insert(id.to_string(), Progress { state, step, steps });
+            let mut map = self.progress.lock().unwrap_or_else(PoisonError::into_inner);
+            let now = Instant::now();
+            let keep = 2 * self.limits.timeout;
+            map.retain(|_, p| now.duration_since(p.since) < keep);
+            let since = map.get(id).map_or(now, |p| p.since);
+            map.insert(id.to_string(), Progress { state, step, steps, since });
+        }
+    }
+
+    /// Forgets the progress of the request named `id` (answered).
+    pub fn forget_progress(&self, id: Option<&str>) {
+        if let Some(id) = id {
+            self.progress.lock().unwrap_or_else(PoisonError::into_inner).remove(id);
         }
     }
 
