@@ -2,8 +2,8 @@
 //! a good drawing gives a closed mesh in every format, byte for byte what
 //! `rdsr-infer` writes for the same file; every bad request gets its status
 //! and words and the server goes on; a full queue answers 503 and every
-//! admitted request is answered; a panic is a 500; a timeout stops the
-//! refinement and frees its worker.
+//! admitted request is answered; a panic is a 500; a timeout, and a client
+//! that goes away, stop the refinement and free its worker.
 
 mod common;
 
@@ -164,16 +164,20 @@ fn good_drawings_give_the_cli_meshes_in_every_format() {
     assert_eq!(glb.body, cli_mesh(&sketch, "glb", &[]), "the server's glb is rdsr-infer's");
     let from_obj: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.as_vec3().to_array()).collect();
     assert_eq!(glb_positions(&glb.body), from_obj);
-    // The detail: the cleaned sketch and silhouette as 128x128 PNGs.
-    let detail = &glb.info()["detail"];
+    // The detail: not in the header; the kept result has the cleaned
+    // sketch and silhouette as 128x128 PNGs.
+    assert!(glb.info().get("detail").is_none());
+    let id = glb.info()["id"].as_u64().unwrap();
+    let kept = get(&s, &format!("/api/result/{id}")).json();
+    let detail = &kept["detail"];
     use base64::Engine as _;
     let sil = base64::engine::general_purpose::STANDARD.decode(detail["silhouette_png"].as_str().unwrap()).unwrap();
     assert_eq!(image::load_from_memory(&sil).unwrap().width(), 128);
     assert!(detail["sr_sketch_note"].as_str().unwrap().contains("model"), "{detail}");
     // A kept result: the same mesh in another format, and its info.
-    let id = glb.info()["id"].as_u64().unwrap();
     let again = get(&s, &format!("/api/result/{id}/mesh?format=obj"));
     assert_eq!((again.status, &again.body), (200, &obj.body));
+    assert_eq!(again.info()["format"], "obj");
     assert_eq!(get(&s, &format!("/api/result/{id}")).json()["faces"], info["faces"]);
     // Refinement on request, without a model (silhouette and regularisers).
     let refined = post(&s, "refine=5", &sketch);
@@ -204,7 +208,8 @@ fn the_shipped_model_serves_what_rdsr_infer_makes() {
     assert_eq!(info["method"], "sdnet");
     assert_eq!(info["refine_steps"], rdsr_train::refine::DEFAULT_STEPS);
     assert_eq!(a.body, cli_mesh(&sketch, "obj", &["--model", model]), "the server's mesh is rdsr-infer's");
-    let detail = &info["detail"];
+    let kept = get(&s, &format!("/api/result/{}", info["id"])).json();
+    let detail = &kept["detail"];
     assert!(detail["sr_sketch_png"].is_string(), "{detail}");
     assert_eq!(detail["losses"].as_array().unwrap().len(), rdsr_train::refine::DEFAULT_STEPS + 1);
     // The inflation is served beside the model.
@@ -254,13 +259,32 @@ fn bad_requests_get_their_status_and_words_and_the_server_goes_on() {
     }
     let r = get(&s, "/api/nothing");
     assert_eq!((r.status, r.json()["status"].as_u64()), (404, Some(404)));
+    let r = get(&s, "/api/reconstruct");
+    assert_eq!((r.status, r.json()["status"].as_u64()), (405, Some(405)));
+    let r = get(&s, "/api/progress/%FF");
+    assert_eq!((r.status, r.json()["status"].as_u64()), (400, Some(400)));
     assert_eq!(get(&s, "/api/result/999999").status, 404);
     assert_eq!(get(&s, "/api/progress/none").status, 404);
 }
 
-/// A reconstructor that waits, then inflates (or panics on a blank 128x128 mask corner).
+/// Opens when the test says (or after a minute): the held reconstructions go on.
+#[derive(Clone, Default)]
+struct Gate(Arc<(std::sync::Mutex<bool>, std::sync::Condvar)>);
+
+impl Gate {
+    fn open(&self) {
+        *self.0 .0.lock().unwrap() = true;
+        self.0 .1.notify_all();
+    }
+    fn wait(&self) {
+        let (lock, cv) = &*self.0;
+        let _open = cv.wait_timeout_while(lock.lock().unwrap(), Duration::from_secs(60), |open| !*open).unwrap();
+    }
+}
+
+/// A reconstructor that waits for its gate, then inflates (or panics).
 struct Slow {
-    wait: Duration,
+    gate: Gate,
     panics: bool,
 }
 
@@ -272,19 +296,19 @@ impl Reconstruct for Slow {
         if self.panics {
             panic!("a bug in a reconstructor");
         }
-        std::thread::sleep(self.wait);
+        self.gate.wait();
         rdsr_infer::reconstruct::Inflation(Default::default()).reconstruct(input)
     }
 }
 
-fn slow_service(wait: Duration, panics: bool, limits: Limits) -> Service {
+fn slow_service(gate: Gate, panics: bool, limits: Limits) -> Service {
     let inflate = Method::Inflate.load(None, Default::default()).unwrap();
     let served =
         |r: Box<dyn Reconstruct>| Served { reconstructor: r, sketch: SketchConfig::default(), refine_steps: 0 };
     let refiner = Arc::new(rdsr_train::refine::Refiner::new(Default::default(), None).unwrap());
     let inflate = rdsr_infer::refine::refinable(inflate, refiner, Default::default());
     Service::new(
-        vec![served(Box::new(Slow { wait, panics })), served(inflate)],
+        vec![served(Box::new(Slow { gate, panics })), served(inflate)],
         Method::Sphere,
         limits,
         serde_json::json!({}),
@@ -295,10 +319,27 @@ fn slow_service(wait: Duration, panics: bool, limits: Limits) -> Service {
 #[test]
 fn a_full_queue_answers_503_and_every_admitted_request_is_answered() {
     let limits = Limits { workers: 1, queue: 1, ..Limits::default() };
-    let s = start(slow_service(Duration::from_millis(1500), false, limits));
+    let gate = Gate::default();
+    let s = start(slow_service(gate.clone(), false, limits));
     let good = drawing("blob-lumpy_l0_v12.sketch.png");
+    // The held reconstruction keeps its worker and the queue's place until
+    // four of the six have been turned away; then the gate opens.
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let answers: Vec<Answer> = std::thread::scope(|scope| {
-        let hs: Vec<_> = (0..6).map(|_| scope.spawn(|| post(&s, "", &good))).collect();
+        let hs: Vec<_> = (0..6)
+            .map(|_| {
+                scope.spawn(|| {
+                    let a = post(&s, "", &good);
+                    done.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                    a
+                })
+            })
+            .collect();
+        let t = Instant::now();
+        while done.load(std::sync::atomic::Ordering::SeqCst) < 4 && t.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        gate.open();
         hs.into_iter().map(|h| h.join().unwrap()).collect()
     });
     let ok = answers.iter().filter(|a| a.status == 200).count();
@@ -317,7 +358,7 @@ fn a_full_queue_answers_503_and_every_admitted_request_is_answered() {
 
 #[test]
 fn a_panic_is_a_500_and_the_server_goes_on() {
-    let s = start(slow_service(Duration::ZERO, true, Limits { workers: 1, ..Limits::default() }));
+    let s = start(slow_service(Gate::default(), true, Limits { workers: 1, ..Limits::default() }));
     let good = drawing("blob-lumpy_l0_v12.sketch.png");
     for _ in 0..2 {
         let r = post(&s, "", &good);
@@ -329,10 +370,10 @@ fn a_panic_is_a_500_and_the_server_goes_on() {
 
 #[test]
 fn a_timeout_stops_the_refinement_and_frees_its_worker() {
-    let limits = Limits { workers: 1, queue: 0, timeout: Duration::from_millis(1500), ..Limits::default() };
-    let s = start(slow_service(Duration::ZERO, false, limits));
+    let limits = Limits { workers: 1, queue: 0, timeout: Duration::from_secs(5), ..Limits::default() };
+    let s = start(slow_service(Gate::default(), false, limits));
     let good = drawing("blob-lumpy_l0_v12.sketch.png");
-    // 1000 steps take far longer than 1.5 s; the progress is visible meanwhile.
+    // 1000 steps take far longer than 5 s; the progress is visible meanwhile.
     let t = Instant::now();
     let (r, seen) = std::thread::scope(|scope| {
         let h = scope.spawn(|| post(&s, "method=inflate&refine=1000&id=slow-1", &good));
@@ -348,19 +389,53 @@ fn a_timeout_stops_the_refinement_and_frees_its_worker() {
     });
     assert_eq!(r.status, 504, "{}", String::from_utf8_lossy(&r.body));
     assert!(r.error().contains("longer than this server's limit"), "{}", r.error());
-    assert!(t.elapsed() < Duration::from_secs(10));
+    assert!(t.elapsed() < Duration::from_secs(15));
     let seen = seen.expect("the refinement's progress was never seen");
     assert_eq!(seen["steps"], 1000, "{seen}");
     // The worker is freed at the refinement's next step: a good request is
     // answered (it would be 503 while the cancelled one still held the only place).
+    answered_within(&s, &good, Duration::from_secs(10));
+}
+
+/// Waits until a good request is answered 200 (503 while the only place is held).
+fn answered_within(s: &Running, good: &[u8], limit: Duration) {
     let t = Instant::now();
     loop {
-        let a = post(&s, "method=inflate", &good);
+        let a = post(s, "method=inflate", good);
         if a.status == 200 {
-            break;
+            return;
         }
-        assert_eq!(a.status, 503);
-        assert!(t.elapsed() < Duration::from_secs(5), "the cancelled refinement kept its worker");
+        assert_eq!(a.status, 503, "{}", String::from_utf8_lossy(&a.body));
+        assert!(t.elapsed() < limit, "the abandoned refinement kept its worker");
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+#[test]
+fn a_client_that_goes_away_stops_its_refinement() {
+    use std::io::Write as _;
+    let limits = Limits { workers: 1, queue: 0, ..Limits::default() };
+    let s = start(slow_service(Gate::default(), false, limits));
+    let good = drawing("blob-lumpy_l0_v12.sketch.png");
+    let mut stream = std::net::TcpStream::connect(s.addr).unwrap();
+    let head = format!(
+        "POST /api/reconstruct?method=inflate&refine=1000&id=gone HTTP/1.1\r\nHost: {}\r\nContent-Type: image/png\r\n\
+         Content-Length: {}\r\n\r\n",
+        s.addr,
+        good.len()
+    );
+    stream.write_all(head.as_bytes()).unwrap();
+    stream.write_all(&good).unwrap();
+    let t = Instant::now();
+    loop {
+        let p = get(&s, "/api/progress/gone");
+        if p.status == 200 && p.json()["state"] == "refining" {
+            break;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "the refinement never started");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    drop(stream);
+    answered_within(&s, &good, Duration::from_secs(10));
+    assert_eq!(get(&s, "/api/progress/gone").status, 404, "the progress of a request whose client left is gone");
 }

@@ -68,7 +68,7 @@ function setTool(t) {
 $('pen').onclick = () => setTool('pen');
 $('eraser').onclick = () => setTool('eraser');
 $('undo').onclick = () => { strokes.pop(); upload = null; redraw(); schedule(); };
-$('clear').onclick = () => { strokes.length = 0; upload = null; redraw(); clearMesh(); status(''); };
+$('clear').onclick = () => { strokes.length = 0; upload = null; redraw(); cancelPending(); clearMesh(); status(''); };
 $('width').oninput = () => { $('width-value').textContent = $('width').value; };
 document.addEventListener('keydown', (e) => {
   if (e.target.tagName === 'INPUT' || e.target.tagName === 'SELECT') return;
@@ -113,15 +113,27 @@ async function body() {
   return new Promise((ok) => sketch.toBlob(ok, 'image/png'));
 }
 
+// Nothing pending any more: the request is aborted (the server stops its
+// refinement), and the mesh of an older drawing is not offered.
+function cancelPending() {
+  clearTimeout(timer);
+  if (pending) pending.controller.abort();
+  pending = null;
+  state.resultId = null;
+  $('dl-obj').disabled = $('dl-ply').disabled = true;
+}
+
 async function reconstruct() {
   clearTimeout(timer);
   const blob = await body();
-  if (!blob) return;
+  if (!blob) { cancelPending(); clearMesh(); return; }
   if (pending) pending.controller.abort();      // a newer drawing supersedes it
   const id = 'r' + Date.now().toString(36) + Math.random().toString(36).slice(2, 8);
   const mine = { controller: new AbortController(), id };
   pending = mine;
-  const q = new URLSearchParams({ format: 'glb', detail: '1', id, method: $('method').value, refine: $('refine').value });
+  const q = new URLSearchParams({ format: 'glb', detail: '1', id });
+  if ($('method').value) q.set('method', $('method').value);
+  if ($('refine').value !== '') q.set('refine', $('refine').value);
   state.requests++;
   state.lastError = null;
   const t0 = performance.now();
@@ -131,6 +143,7 @@ async function reconstruct() {
     const r = await fetch('/api/progress/' + id).catch(() => null);
     if (!r || !r.ok || pending !== mine) return;
     const p = await r.json();
+    if (pending !== mine) return;
     if (p.steps) {
       $('refine-progress').value = p.step / p.steps;
       $('refine-caption').textContent = `refinement: step ${p.step} of ${p.steps}`;
@@ -150,8 +163,13 @@ async function reconstruct() {
     }
     const info = JSON.parse(r.headers.get('x-rdsr-info'));
     const glb = await r.arrayBuffer();
+    // The pictures and losses are in the kept result, not in the header.
+    const full = await (await fetch('/api/result/' + info.id, { signal: mine.controller.signal })).json();
+    if (pending !== mine) return;
+    clearInterval(poll);
     await showMesh(glb);
-    showDetail(info);
+    if (pending !== mine) return;
+    showDetail(full);
     state.lastInfo = info;
     state.resultId = info.id;
     state.answered++;

@@ -116,6 +116,9 @@ def draw_and_check(driver, url, name, wait_s):
         assert err is None, f"the page shows an error: {err}"
         assert time.time() < deadline, f"no mesh within {wait_s} s: {driver.find_element('id', 'status').text}"
         time.sleep(0.2)
+    # The answer checked below is that of the whole drawing (the last stroke's request).
+    settled(driver, wait_s)
+    assert driver.execute_script("return window.rdsr.lastError") is None
     calls = driver.execute_script(
         "return performance.getEntriesByType('resource').filter(e => e.name.includes('/api/reconstruct')).length"
     )
@@ -138,6 +141,17 @@ def draw_and_check(driver, url, name, wait_s):
     return info
 
 
+def settled(driver, wait_s):
+    """Waits until no request is pending (the debounce included); returns the answers so far."""
+    deadline = time.time() + wait_s
+    while True:
+        time.sleep(0.4)
+        r = driver.execute_script("return [window.rdsr.requests, window.rdsr.answered, window.rdsr.lastError]")
+        if r[0] == r[1] or r[2]:
+            return r[1]
+        assert time.time() < deadline, f"requests still pending after {wait_s} s"
+
+
 def wait_answered(driver, n, wait_s):
     deadline = time.time() + wait_s
     while driver.execute_script("return window.rdsr.answered") < n:
@@ -151,12 +165,15 @@ def test_page_draws_and_shows_the_inflation(browser):
         info = draw_and_check(browser, url, "inflate", 30)
         assert info["method"] == "inflate"
         # Undo takes the last stroke away and reconstructs again.
+        n = settled(browser, 30)
         browser.find_element("id", "undo").click()
-        wait_answered(browser, 2, 30)
+        wait_answered(browser, n + 1, 30)
         # An uploaded file goes through the same path (a dataset sketch: light on dark).
+        n = settled(browser, 30)
         sketch = ROOT / "infer" / "tests" / "data" / "fourleg-dachshund_l0_v00.sketch.png"
         browser.find_element("id", "upload").send_keys(str(sketch))
-        wait_answered(browser, 3, 30)
+        wait_answered(browser, n + 1, 30)
+        assert browser.execute_script("return window.rdsr.lastInfo.vertices") > 100
         assert browser.execute_script("return window.rdsr.lastError") is None
         assert browser.execute_script("return window.rdsr.viewerCoverage()") > 0.005
         # A blank canvas after Clear sends nothing; a drawing of one open line is an error in words.

@@ -7,7 +7,7 @@ use super::service::{Failure, Outcome, Request, Service};
 use crate::mesh_out::MeshFormat;
 use crate::reconstruct::Method;
 use axum::body::Bytes;
-use axum::extract::rejection::{BytesRejection, QueryRejection};
+use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
 use axum::extract::{DefaultBodyLimit, Path, Query, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -34,6 +34,9 @@ pub fn router(service: Arc<Service>) -> Router {
         .route("/api/result/{id}", get(result_info))
         .route("/api/result/{id}/mesh", get(result_mesh))
         .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page or endpoint".into()) })
+        .method_not_allowed_fallback(|| async {
+            error(StatusCode::METHOD_NOT_ALLOWED, "this endpoint does not take that method (see docs/serve.md)".into())
+        })
         .layer(DefaultBodyLimit::max(limit))
         .with_state(service)
 }
@@ -110,6 +113,13 @@ fn request(s: &Service, q: ReconstructQuery) -> Result<Request, Response> {
             Err(_) => return bad(format!("unknown method {name:?} (sdnet, inflate or sphere)")),
         },
     };
+    if s.served(method).is_none() {
+        return bad(format!(
+            "method {} is not served here (served: {}; --method sdnet needs the server started with --model RUN)",
+            method.name(),
+            s.method_names().join(", ")
+        ));
+    }
     let format = format_of(q.format.as_deref()).map_err(|m| error(StatusCode::UNPROCESSABLE_ENTITY, m))?;
     if let Some(n) = q.refine.filter(|&n| n > s.limits.max_refine_steps) {
         return bad(format!("refine={n} is above this server's limit of {} steps", s.limits.max_refine_steps));
@@ -133,11 +143,17 @@ fn format_of(name: Option<&str>) -> Result<MeshFormat, String> {
 /// Sets its flag when dropped: the handler's future is dropped when the
 /// client goes away (a superseded request), and the work then stops at its
 /// next refinement step.
-struct CancelOnDrop(Arc<AtomicBool>);
+/// The request's progress entry goes with it (answered, or its client gone).
+struct CancelOnDrop {
+    flag: Arc<AtomicBool>,
+    service: Arc<Service>,
+    id: Option<String>,
+}
 
 impl Drop for CancelOnDrop {
     fn drop(&mut self) {
-        self.0.store(true, Ordering::Relaxed);
+        self.flag.store(true, Ordering::Relaxed);
+        self.service.forget_progress(self.id.as_deref());
     }
 }
 
@@ -179,10 +195,10 @@ async fn reconstruct(
         r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
         return r;
     };
+    let cancel = Arc::new(AtomicBool::new(false));
+    let _guard = CancelOnDrop { flag: cancel.clone(), service: s.clone(), id: request.id.clone() };
     s.set_progress(request.id.as_deref(), "queued", 0, 0);
-    let answer = run(&s, place, body, &request, t0).await;
-    // The progress of an answered request is not kept (the answer has it all).
-    s.forget_progress(request.id.as_deref());
+    let answer = run(&s, place, body, &request, t0, cancel).await;
     if !s.quiet {
         let status = answer.status();
         eprintln!(
@@ -198,7 +214,14 @@ async fn reconstruct(
 
 /// Waits for a worker and runs the request on the blocking pool, within
 /// the request's time.
-async fn run(s: &Arc<Service>, place: super::limits::Place, body: Bytes, request: &Request, t0: Instant) -> Response {
+async fn run(
+    s: &Arc<Service>,
+    place: super::limits::Place,
+    body: Bytes,
+    request: &Request,
+    t0: Instant,
+    cancel: Arc<AtomicBool>,
+) -> Response {
     let timeout = s.limits.timeout;
     let timed_out = || {
         error(
@@ -210,8 +233,6 @@ async fn run(s: &Arc<Service>, place: super::limits::Place, body: Bytes, request
         return timed_out();
     };
     let queued_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let cancel = Arc::new(AtomicBool::new(false));
-    let _guard = CancelOnDrop(cancel.clone());
     let (service, req, flag) = (s.clone(), request.clone(), cancel.clone());
     let work = tokio::task::spawn_blocking(move || {
         let _place = place;
@@ -252,7 +273,7 @@ fn mesh_answer(outcome: &Outcome, format: MeshFormat, body: &[u8]) -> Response {
     if let Ok(v) = HeaderValue::from_str(&name) {
         headers.insert(header::CONTENT_DISPOSITION, v);
     }
-    let json = ascii_json(&serde_json::to_string(&outcome.info).unwrap_or_default());
+    let json = ascii_json(&serde_json::to_string(&outcome.info.header(format)).unwrap_or_default());
     if let Ok(v) = HeaderValue::from_str(&json) {
         headers.insert(INFO_HEADER, v);
     }
@@ -276,7 +297,16 @@ fn ascii_json(s: &str) -> String {
     out
 }
 
-async fn progress(State(s): State<Arc<Service>>, Path(id): Path<String>) -> Response {
+/// The id of a path, or its JSON error.
+fn path_id(p: Result<Path<String>, PathRejection>) -> Result<String, Response> {
+    p.map(|Path(id)| id).map_err(|e| error(StatusCode::BAD_REQUEST, format!("bad path: {}", e.body_text())))
+}
+
+async fn progress(State(s): State<Arc<Service>>, id: Result<Path<String>, PathRejection>) -> Response {
+    let id = match path_id(id) {
+        Ok(id) => id,
+        Err(r) => return r,
+    };
     let p = s.progress.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get(&id).cloned();
     match p {
         Some(p) => axum::Json(p).into_response(),
@@ -290,7 +320,11 @@ fn kept(s: &Service, id: &str) -> Result<Arc<Outcome>, Response> {
     })
 }
 
-async fn result_info(State(s): State<Arc<Service>>, Path(id): Path<String>) -> Response {
+async fn result_info(State(s): State<Arc<Service>>, id: Result<Path<String>, PathRejection>) -> Response {
+    let id = match path_id(id) {
+        Ok(id) => id,
+        Err(r) => return r,
+    };
     match kept(&s, &id) {
         Ok(o) => axum::Json(&o.info).into_response(),
         Err(r) => r,
@@ -306,9 +340,13 @@ pub struct MeshQuery {
 
 async fn result_mesh(
     State(s): State<Arc<Service>>,
-    Path(id): Path<String>,
+    id: Result<Path<String>, PathRejection>,
     query: Result<Query<MeshQuery>, QueryRejection>,
 ) -> Response {
+    let id = match path_id(id) {
+        Ok(id) => id,
+        Err(r) => return r,
+    };
     let o = match kept(&s, &id) {
         Ok(o) => o,
         Err(r) => return r,

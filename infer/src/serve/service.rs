@@ -43,7 +43,7 @@ pub struct Service {
 /// Where a request is (`GET /api/progress/{id}`).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Progress {
-    /// `queued`, `reconstructing`, `refining` or `done`.
+    /// `queued`, `reconstructing` or `refining`.
     pub state: &'static str,
     pub step: usize,
     pub steps: usize,
@@ -97,9 +97,17 @@ pub struct Info {
     pub faces: usize,
     pub regions: usize,
     pub timings_ms: Timings,
-    /// Base64 PNGs and the losses, with `detail=1`.
+    /// Base64 PNGs and the losses, with `detail=1`: in `GET
+    /// /api/result/{id}`, never in the header (it can reach tens of kB).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detail: Option<Detail>,
+}
+
+impl Info {
+    /// The info of the answer's header: without the detail, in `format`.
+    pub fn header(&self, format: MeshFormat) -> Info {
+        Info { detail: None, format: format.extension(), ..self.clone() }
+    }
 }
 
 /// Milliseconds of each part of a request.
@@ -254,13 +262,20 @@ impl Service {
             ))
         })?;
         let id = request.id.as_deref();
+        if cancelled() {
+            return Err(Failure::Cancelled);
+        }
         self.set_progress(id, "reconstructing", 0, 0);
         let prepared = prepare_bytes(bytes, "the request body", None, &served.sketch).map_err(Failure::Sketch)?;
         let t_prepare = t0.elapsed().as_secs_f64() * 1e3;
         let steps = request.refine.unwrap_or(served.refine_steps);
+        // A cancelled request writes no progress (its entry is gone with its handler).
         let progress = |step: usize, total: usize| {
+            if cancelled() {
+                return false;
+            }
             self.set_progress(id, "refining", step, total);
-            !cancelled()
+            true
         };
         let options = Options { refine_steps: Some(steps), progress: Some(&progress) };
         let prediction = served.reconstructor.reconstruct_with(&prepared, &options).map_err(|e| {
@@ -293,7 +308,6 @@ impl Service {
             },
             detail,
         };
-        self.set_progress(id, "done", steps, steps);
         let outcome = Arc::new(Outcome { prediction, body, info });
         let mut kept = self.results.lock().unwrap_or_else(PoisonError::into_inner);
         kept.push_back((id_num, outcome.clone()));
