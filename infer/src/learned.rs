@@ -35,9 +35,7 @@ impl Learned {
             dir: dir.into(),
         })
     }
-}
 
-impl Learned {
     /// The run, also after a panic in another thread (`rdsr-infer serve`
     /// answers that request 500 and goes on): the networks hold no state
     /// that a panic halfway through a forward pass could leave wrong.

@@ -113,12 +113,8 @@ fn request(s: &Service, q: ReconstructQuery) -> Result<Request, Response> {
             Err(_) => return bad(format!("unknown method {name:?} (sdnet, inflate or sphere)")),
         },
     };
-    if s.served(method).is_none() {
-        return bad(format!(
-            "method {} is not served here (served: {}; --method sdnet needs the server started with --model RUN)",
-            method.name(),
-            s.method_names().join(", ")
-        ));
+    if let Err(why) = s.served(method) {
+        return bad(why);
     }
     let format = format_of(q.format.as_deref()).map_err(|m| error(StatusCode::UNPROCESSABLE_ENTITY, m))?;
     if let Some(n) = q.refine.filter(|&n| n > s.limits.max_refine_steps) {

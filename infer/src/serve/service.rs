@@ -212,9 +212,15 @@ impl Service {
         self.methods.iter().map(|m| m.reconstructor.method().name()).collect()
     }
 
-    /// The served method `m`.
-    pub fn served(&self, m: Method) -> Option<&Served> {
-        self.methods.iter().find(|s| s.reconstructor.method() == m)
+    /// The served method `m`, or why it is not served (a 422's words).
+    pub fn served(&self, m: Method) -> Result<&Served, String> {
+        self.methods.iter().find(|s| s.reconstructor.method() == m).ok_or_else(|| {
+            format!(
+                "method {} is not served here (served: {}; --method sdnet needs the server started with --model RUN)",
+                m.name(),
+                self.method_names().join(", ")
+            )
+        })
     }
 
     /// Sets the progress of the request named `id`. Entries older than
@@ -254,13 +260,7 @@ impl Service {
         queued_ms: f64,
     ) -> Result<Arc<Outcome>, Failure> {
         let t0 = Instant::now();
-        let served = self.served(request.method).ok_or_else(|| {
-            Failure::Unprocessable(format!(
-                "method {} is not served here (served: {}; --method sdnet needs the server started with --model RUN)",
-                request.method.name(),
-                self.method_names().join(", ")
-            ))
-        })?;
+        let served = self.served(request.method).map_err(Failure::Unprocessable)?;
         let id = request.id.as_deref();
         if cancelled() {
             return Err(Failure::Cancelled);
