@@ -174,6 +174,14 @@ test-rust:
 test-python: bins $(VENV)/.done
 	$(VENV)/bin/python -m pytest -q tests/oracle
 
+# scripts/slurm/build-dataset.sh on a real one-node Slurm started here
+# (slurmctld, slurmd, munged; apt-installs slurm-wlm and munge when missing;
+# needs root): data/example in 3 array tasks, a malformed mesh, a task killed
+# and resubmitted, each against make render's bytes (docs/slurm.md).
+.PHONY: test-slurm
+test-slurm: bins
+	tests/slurm/test.sh
+
 # Writes tests/bench/results/{prep,render,npr,train,softras,sd,fit}.md (about 70 minutes on
 # 2 cores; run it on an otherwise idle machine: the figures are wall-clock).
 # The NPR benchmark installs Debian's blender (Freestyle) when it is missing.
