@@ -114,51 +114,86 @@ fn split_name(name: &str) -> Option<(&str, &str)> {
 /// Reads every sample of a shard file. Members of one sample must be
 /// consecutive; a truncated tar or member is an error naming the sample.
 pub fn read_shard(path: &Path) -> Result<Vec<RawSample>, ShardError> {
-    let bytes = std::fs::read(path).map_err(|e| ShardError { shard: path.into(), key: None, what: e.to_string() })?;
-    read_shard_bytes(&bytes, path)
+    let file = std::fs::File::open(path).map_err(|e| ShardError { shard: path.into(), key: None, what: e.to_string() })?;
+    read_shard_from(std::io::BufReader::with_capacity(1 << 16, file), path)
 }
 
 /// [`read_shard`] on bytes already in memory (`path` names them in errors).
 pub fn read_shard_bytes(bytes: &[u8], path: &Path) -> Result<Vec<RawSample>, ShardError> {
+    read_shard_from(bytes, path)
+}
+
+/// [`read_shard`] on a stream (a file, an HTTP body, a pipe), read once from
+/// start to end, so that a shard is never held twice in memory and a
+/// reader around it can hash every byte; `path` names it in errors.
+pub fn read_shard_from<R: Read>(reader: R, path: &Path) -> Result<Vec<RawSample>, ShardError> {
     let err = |key: Option<&str>, what: String| ShardError { shard: path.into(), key: key.map(String::from), what };
-    let mut archive = tar::Archive::new(bytes);
+    let mut tail = Tail { inner: reader, last: Vec::new(), total: 0 };
     let mut samples: Vec<RawSample> = Vec::new();
-    let entries = archive.entries().map_err(|e| err(None, format!("not a tar archive: {e}")))?;
     let mut last_key: Option<String> = None;
-    for entry in entries {
-        let at = last_key.as_deref();
-        let mut entry = entry.map_err(|e| err(at, format!("corrupt tar after this sample: {e}")))?;
-        let name = entry.path().map_err(|e| err(at, format!("bad member name: {e}")))?.to_string_lossy().into_owned();
-        let (key, ext) = split_name(&name).ok_or_else(|| err(at, format!("member '{name}' has no extension")))?;
-        let (key, ext) = (key.to_string(), ext.to_string());
-        let size = entry.header().size().unwrap_or(0);
-        let mut data = Vec::with_capacity(size.min(1 << 26) as usize);
-        entry.read_to_end(&mut data).map_err(|e| err(Some(&key), format!("member {name}: {e}")))?;
-        if data.len() as u64 != size {
-            return Err(err(Some(&key), format!("member {name} is truncated ({} of {size} bytes)", data.len())));
-        }
-        match samples.last_mut() {
-            Some(s) if s.key == key => {
-                if s.get(&ext).is_some() {
-                    return Err(err(Some(&key), format!("duplicate member {name}")));
-                }
-                s.members.push((ext, data));
+    {
+        let mut archive = tar::Archive::new(&mut tail);
+        let entries = archive.entries().map_err(|e| err(None, format!("not a tar archive: {e}")))?;
+        for entry in entries {
+            let at = last_key.as_deref();
+            let mut entry = entry.map_err(|e| err(at, format!("corrupt tar after this sample: {e}")))?;
+            let name =
+                entry.path().map_err(|e| err(at, format!("bad member name: {e}")))?.to_string_lossy().into_owned();
+            let (key, ext) = split_name(&name).ok_or_else(|| err(at, format!("member '{name}' has no extension")))?;
+            let (key, ext) = (key.to_string(), ext.to_string());
+            let size = entry.header().size().unwrap_or(0);
+            let mut data = Vec::with_capacity(size.min(1 << 26) as usize);
+            entry.read_to_end(&mut data).map_err(|e| err(Some(&key), format!("member {name}: {e}")))?;
+            if data.len() as u64 != size {
+                return Err(err(Some(&key), format!("member {name} is truncated ({} of {size} bytes)", data.len())));
             }
-            _ => {
-                if samples.iter().any(|s| s.key == key) {
-                    return Err(err(Some(&key), "members of this sample are not consecutive".into()));
+            match samples.last_mut() {
+                Some(s) if s.key == key => {
+                    if s.get(&ext).is_some() {
+                        return Err(err(Some(&key), format!("duplicate member {name}")));
+                    }
+                    s.members.push((ext, data));
                 }
-                samples.push(RawSample { key: key.clone(), members: vec![(ext, data)] });
+                _ => {
+                    if samples.iter().any(|s| s.key == key) {
+                        return Err(err(Some(&key), "members of this sample are not consecutive".into()));
+                    }
+                    samples.push(RawSample { key: key.clone(), members: vec![(ext, data)] });
+                }
             }
+            last_key = Some(key);
         }
-        last_key = Some(key);
     }
+    // tar-rs stops at the first zero block: read the rest, so that the
+    // whole stream has passed (and been hashed) and its end is known.
+    std::io::copy(&mut tail, &mut std::io::sink())
+        .map_err(|e| err(last_key.as_deref(), format!("reading the end of the archive: {e}")))?;
     // A tar ends with two zero blocks; a file cut at a member boundary ends
     // without them, which tar-rs takes as the end: check it.
-    if bytes.len() < 1024 || bytes[bytes.len() - 1024..].iter().any(|&b| b != 0) {
+    if tail.total < 1024 || tail.last.iter().rev().take(1024).any(|&b| b != 0) {
         return Err(err(last_key.as_deref(), "truncated: the archive lacks its end-of-archive blocks".into()));
     }
     Ok(samples)
+}
+
+/// A reader that counts what passes and keeps its last kilobyte or more
+/// (the end-of-archive check of [`read_shard_from`]).
+struct Tail<R> {
+    inner: R,
+    last: Vec<u8>,
+    total: u64,
+}
+
+impl<R: Read> Read for Tail<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.total += n as u64;
+        self.last.extend_from_slice(&buf[..n]);
+        if self.last.len() > 8192 {
+            self.last.drain(..self.last.len() - 1024);
+        }
+        Ok(n)
+    }
 }
 
 /// Checks a shard file's SHA-256 against `expected` (as in the manifest).

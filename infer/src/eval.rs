@@ -36,7 +36,9 @@ use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::measure::metrics::{compare_meshes, depth_error, mask_iou, CompareConfig};
 pub use rdsr_formats::measure::truth::{ground_truth, load_level_meshes, LevelMeshes};
 use rdsr_formats::meta::{Manifest, SampleMeta};
-use rdsr_formats::shard::{read_shard, verify_sha256, DecodedSample, RawSample};
+use rdsr_formats::shard::{DecodedSample, RawSample};
+use rdsr_train::data::{open_shard, ShardInfo};
+use rdsr_train::location::{level_meshes, Location};
 use rdsr_formats::Mesh;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -45,8 +47,9 @@ use std::time::Instant;
 /// Arguments of the evaluation (`rdsr-eval` without a subcommand).
 #[derive(Debug, Clone, clap::Args)]
 pub struct EvalArgs {
-    /// The shards folder (`OUT/shards`, with `manifest.json`); the level
-    /// meshes are read from its parent folder OUT.
+    /// The shards folder (`OUT/shards`, with `manifest.json`): a path, an
+    /// http(s):// URL or `pipe:COMMAND` with {} for the path inside it. The
+    /// level meshes are read from its parent OUT, in the same way.
     #[arg(long)]
     pub shards: PathBuf,
     #[arg(long, default_value = "test")]
@@ -270,11 +273,22 @@ pub fn evaluate_sample(
     Ok((r, pred, normals, gt))
 }
 
+/// Where `--shards` points: a folder, a URL or a `pipe:` command.
+fn shards_root(args: &EvalArgs) -> Result<Location> {
+    Location::of_path(&args.shards).map_err(|e| anyhow!(e))
+}
+
 /// The shards of the manifest in `shards` for `split` (and `categories`), in manifest order.
 fn selected_shards(args: &EvalArgs) -> Result<Vec<rdsr_formats::meta::ManifestShard>> {
-    let mpath = args.shards.join("manifest.json");
-    let bytes = std::fs::read(&mpath)
-        .with_context(|| format!("{} (run the render stage and `rdsr-render manifest` first)", mpath.display()))?;
+    let mloc = shards_root(args)?.join("manifest.json");
+    let mpath = mloc.name();
+    let bytes = mloc.read_all().map_err(|e| {
+        if mloc.is_local() {
+            anyhow!("{e} (run the render stage and `rdsr-render manifest` first)")
+        } else {
+            anyhow!("{e}")
+        }
+    })?;
     let manifest: Manifest = serde_json::from_slice(&bytes).with_context(|| format!("{}", mpath.display()))?;
     let mut split: Vec<_> = manifest.shards.into_iter().filter(|s| s.split == args.split).collect();
     if split.is_empty() {
@@ -316,22 +330,28 @@ fn read_samples(
     args: &EvalArgs,
     shards: &[rdsr_formats::meta::ManifestShard],
 ) -> Vec<std::result::Result<Item, Failed>> {
+    let root = match shards_root(args) {
+        Ok(r) => r,
+        Err(e) => return vec![Err(Failed { key: args.shards.display().to_string(), error: e.to_string() })],
+    };
     let raw: Vec<(PathBuf, std::result::Result<Vec<RawSample>, String>)> = shards
         .par_iter()
         .map(|s| {
-            let path = args.shards.join(&s.path);
+            let at = root.join(&s.path);
+            let info = ShardInfo {
+                path: at.name(),
+                at,
+                samples: s.samples,
+                sha256: s.sha256.clone(),
+                category: s.category.clone(),
+            };
             // The error without the shard's path, which is the failure's key.
             let what = |e: rdsr_formats::shard::ShardError| match e.key {
                 Some(k) => format!("sample {k}: {}", e.what),
                 None => e.what,
             };
-            let r = (|| {
-                if !args.no_verify {
-                    verify_sha256(&path, &s.sha256).map_err(what)?;
-                }
-                read_shard(&path).map_err(what)
-            })();
-            (path, r)
+            let r = open_shard(&info, !args.no_verify).map_err(what);
+            (info.path, r)
         })
         .collect();
     let mut out = Vec::new();
@@ -394,17 +414,14 @@ pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
     if items.is_empty() {
         bail!("no sample selected (split '{}', levels {:?}, limit {:?})", args.split, args.levels, args.limit);
     }
-    let root = match args.shards.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let root = shards_root(args)?.parent();
     let wanted: BTreeMap<String, String> = items
         .iter()
         .filter_map(|i| i.as_ref().ok())
         .filter_map(|i| sample_meta(&i.raw))
         .map(|m| (m.level_mesh, m.level_sha256))
         .collect();
-    let meshes = load_level_meshes(&root, &wanted);
+    let meshes = level_meshes(&root, &wanted);
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {

@@ -8,6 +8,9 @@
 
 mod common;
 
+#[path = "../../tests/support/http_server.rs"]
+mod http_server;
+
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::shard::{read_shard, ShardWriter, MEMBERS};
 use rdsr_infer::eval::{eval_run, evaluate, EvalArgs};
@@ -235,6 +238,40 @@ fn outputs_do_not_depend_on_the_thread_count() {
     for n in names {
         assert_eq!(std::fs::read(outs[0].join(&n)).unwrap(), std::fs::read(outs[1].join(&n)).unwrap(), "{n:?} differs");
     }
+}
+
+/// `--shards http://HOST/OUT/shards/`: the shards and the level meshes
+/// (from `OUT/prep`, beside them) over loopback give the same samples.csv
+/// as the folder.
+#[test]
+fn shards_and_level_meshes_from_a_url() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = http_server::FileServer::start(rendered().into());
+    let url = PathBuf::from(format!("{}/shards/", server.base));
+    let mut outs = Vec::new();
+    for (name, shards) in [("dir", rendered().join("shards")), ("url", url.clone())] {
+        let out = dir.path().join(name);
+        let mut a = EvalArgs::new(&shards, &split(), Method::Inflate, &out);
+        a.limit = Some(6);
+        a.points = 2000;
+        a.threads = Some(1);
+        assert_eq!(eval_run(&a).unwrap(), 0, "{name}");
+        outs.push(out);
+    }
+    let csv = |o: &Path| std::fs::read(o.join("samples.csv")).unwrap();
+    assert_eq!(csv(&outs[0]), csv(&outs[1]));
+    assert!(server.hits("shards/manifest.json") >= 1 && server.total_hits() >= 3);
+    // The level meshes came over HTTP too.
+    let meta = read_shard(&rendered().join("shards").join(first_shard())).unwrap()[0].clone();
+    let level: rdsr_formats::meta::SampleMeta = serde_json::from_slice(meta.get("json").unwrap()).unwrap();
+    assert_eq!(server.hits(&level.level_mesh), 1, "{}", level.level_mesh);
+}
+
+/// The first shard's path in the manifest.
+fn first_shard() -> String {
+    let m: rdsr_formats::meta::Manifest =
+        serde_json::from_slice(&std::fs::read(rendered().join("shards/manifest.json")).unwrap()).unwrap();
+    m.shards[0].path.clone()
 }
 
 /// A copy of the rendered shards with damage: sample 0's mask emptied (the

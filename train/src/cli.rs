@@ -68,7 +68,8 @@ pub struct SdArgs {
     /// The configuration (e.g. configs/sd-small.toml).
     #[arg(long)]
     pub config: PathBuf,
-    /// The shard folder (holds manifest.json, train/ and val/).
+    /// The shard folder (holds manifest.json, train/ and val/): a path, an
+    /// http(s):// URL or `pipe:COMMAND` with {} for the path inside it.
     #[arg(long)]
     pub shards: PathBuf,
     /// The `rdsr-train sr` run folder of the frozen SR-Net (needed by the
@@ -106,7 +107,7 @@ impl From<SilhouetteArg> for rdsr_npr::render::soft::Silhouette {
 
 #[derive(Args, Debug)]
 pub struct FitArgs {
-    /// The shard folder (holds manifest.json).
+    /// The shard folder (holds manifest.json): a path, a URL or `pipe:COMMAND`.
     #[arg(long)]
     pub shards: PathBuf,
     /// The sample key, e.g. fourleg-0381_l0_v13.
@@ -150,7 +151,8 @@ pub struct SrTrainArgs {
     /// The configuration (e.g. configs/sr-small.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// The shard folder (holds manifest.json, train/ and val/).
+    /// The shard folder (holds manifest.json, train/ and val/): a path, an
+    /// http(s):// URL or `pipe:COMMAND` with {} for the path inside it.
     #[arg(long)]
     pub shards: Option<PathBuf>,
     /// The run folder (e.g. OUT/runs/sr).

@@ -19,10 +19,11 @@
 
 use crate::engine::config::{DataConfig, MissingSketch};
 use crossbeam_channel::{bounded, Receiver, Sender};
-use rdsr_formats::hash::sha256_hex;
+use rdsr_formats::hash::{sha256_hex, Sha256Reader};
 use rdsr_formats::meta::{Manifest, SampleMeta};
 use rdsr_formats::rng::SplitMix64;
-use rdsr_formats::shard::{read_shard_bytes, DecodedSample, RawSample, ShardError};
+use crate::location::Location;
+use rdsr_formats::shard::{read_shard_from, DecodedSample, RawSample, ShardError};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -32,14 +33,18 @@ use std::thread::JoinHandle;
 /// One shard of a split, as the manifest lists it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ShardInfo {
+    /// Its name in errors and samples (a path or a URL).
     pub path: PathBuf,
+    /// Where it is read from.
+    pub at: Location,
     pub samples: usize,
     pub sha256: String,
     pub category: String,
 }
 
 /// The shards of one split of `shards_dir/manifest.json`, in manifest order,
-/// and the manifest's SHA-256 (recorded by runs).
+/// and the manifest's SHA-256 (recorded by runs). `shards_dir` may be a URL
+/// or a `pipe:` command ([`Location`]).
 #[derive(Debug, Clone)]
 pub struct Split {
     pub name: String,
@@ -51,9 +56,17 @@ pub struct Split {
 
 impl Split {
     pub fn open(shards_dir: &Path, split: &str) -> Result<Self, ShardError> {
-        let mpath = shards_dir.join("manifest.json");
-        let merr = |what: String| ShardError { shard: mpath.clone(), key: None, what };
-        let bytes = std::fs::read(&mpath).map_err(|e| merr(format!("{e} (run `make render` first?)")))?;
+        let root = Location::of_path(shards_dir)
+            .map_err(|what| ShardError { shard: shards_dir.into(), key: None, what })?;
+        let mloc = root.join("manifest.json");
+        let merr = |what: String| ShardError { shard: mloc.name(), key: None, what };
+        let bytes = mloc.read_all().map_err(|e| {
+            if root.is_local() {
+                merr(format!("{} (run `make render` first?)", e.what))
+            } else {
+                e
+            }
+        })?;
         let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|e| merr(e.to_string()))?;
         let selected: Vec<_> = manifest.shards.iter().filter(|s| s.split == split).collect();
         Ok(Self {
@@ -61,11 +74,15 @@ impl Split {
             has_sketches: !selected.is_empty() && selected.iter().all(|s| s.has_sketches),
             shards: selected
                 .into_iter()
-                .map(|s| ShardInfo {
-                    path: shards_dir.join(&s.path),
-                    samples: s.samples,
-                    sha256: s.sha256.clone(),
-                    category: s.category.clone(),
+                .map(|s| {
+                    let at = root.join(&s.path);
+                    ShardInfo {
+                        path: at.name(),
+                        at,
+                        samples: s.samples,
+                        sha256: s.sha256.clone(),
+                        category: s.category.clone(),
+                    }
                 })
                 .collect(),
             manifest_sha256: sha256_hex(&bytes),
@@ -405,15 +422,21 @@ impl Drop for EpochStream {
     }
 }
 
-/// Reads a shard's bytes, checks them against the manifest and splits them into samples.
-fn open_shard(info: &ShardInfo, verify: bool) -> Result<Vec<RawSample>, ShardError> {
-    let bytes = std::fs::read(&info.path).map_err(|e| ShardError {
-        shard: info.path.clone(),
-        key: None,
-        what: e.to_string(),
-    })?;
-    if verify {
-        let got = sha256_hex(&bytes);
+/// Streams a shard from where it is, splits it into samples and checks
+/// its SHA-256 against the manifest on the way.
+pub fn open_shard(info: &ShardInfo, verify: bool) -> Result<Vec<RawSample>, ShardError> {
+    info.at.read_with(|r| {
+        let mut hashed = Sha256Reader::new(r);
+        let samples = read_shard_from(&mut hashed, &info.path);
+        if !verify {
+            return samples;
+        }
+        // A corrupt shard is reported by its hash, as the manifest is the reference.
+        if samples.is_err() {
+            std::io::copy(&mut hashed, &mut std::io::sink())
+                .map_err(|e| ShardError { shard: info.path.clone(), key: None, what: e.to_string() })?;
+        }
+        let got = hashed.hex();
         if got != info.sha256 {
             return Err(ShardError {
                 shard: info.path.clone(),
@@ -421,8 +444,8 @@ fn open_shard(info: &ShardInfo, verify: bool) -> Result<Vec<RawSample>, ShardErr
                 what: format!("sha256 {got} does not match the manifest's {}", info.sha256),
             });
         }
-    }
-    read_shard_bytes(&bytes, &info.path)
+        samples
+    })
 }
 
 #[allow(clippy::too_many_arguments)]

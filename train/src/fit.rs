@@ -19,7 +19,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use indicatif::{ProgressBar, ProgressStyle};
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::measure::metrics::mask_iou;
-use rdsr_formats::shard::{read_shard, DecodedSample};
+use rdsr_formats::shard::DecodedSample;
 use rdsr_npr::render::soft::SoftConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -90,17 +90,19 @@ pub fn find_sample(shards: &Path, key: &str) -> Result<DecodedSample> {
         .rfind("_l")
         .map(|i| &key[..i])
         .ok_or_else(|| anyhow!("{key}: not a sample key (<object>_l<level>_v<view>)"))?;
-    let mpath = shards.join("manifest.json");
-    let manifest: rdsr_formats::meta::Manifest =
-        serde_json::from_slice(&std::fs::read(&mpath).with_context(|| format!("{}: cannot read", mpath.display()))?)
-            .with_context(|| format!("{}: not a shard manifest", mpath.display()))?;
+    let root = crate::location::Location::of_path(shards).map_err(|e| anyhow!(e))?;
+    let mloc = root.join("manifest.json");
+    let mpath = mloc.name();
+    let manifest: rdsr_formats::meta::Manifest = serde_json::from_slice(&mloc.read_all()?)
+        .with_context(|| format!("{}: not a shard manifest", mpath.display()))?;
     let entry = manifest
         .shards
         .iter()
         .find(|s| s.object == object)
         .ok_or_else(|| anyhow!("{}: no shard of object {object} (from key {key})", mpath.display()))?;
-    let path = shards.join(&entry.path);
-    let raw = read_shard(&path)?;
+    let at = root.join(&entry.path);
+    let path = at.name();
+    let raw = at.read_with(|r| rdsr_formats::shard::read_shard_from(r, &path))?;
     let sample = raw.iter().find(|s| s.key == key).ok_or_else(|| anyhow!("{}: no sample {key}", path.display()))?;
     Ok(sample.decode(&path)?)
 }

@@ -1,5 +1,6 @@
 //! rdsr-train: the Burn trainer of rdsr (DESIGN.md section 6):
-//! streaming the WebDataset shards of a split ([`data`], [`batch`]), the
+//! streaming the WebDataset shards of a split ([`data`], [`batch`]) from a
+//! folder, a URL or a pipe ([`location`]), the
 //! networks ([`nets`]) and their losses ([`losses`], Eq. 1-14), one
 //! training loop for every network ([`engine`]: its config, checkpoints and
 //! run folder), the tasks in Burn's config / model / training / inference
@@ -16,6 +17,7 @@ pub mod data;
 pub mod engine;
 pub mod fit;
 pub mod hostop;
+pub mod location;
 pub mod losses;
 pub mod metrics;
 pub mod nets;

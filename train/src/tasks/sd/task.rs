@@ -28,11 +28,12 @@ use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 use rdsr_formats::measure::mask_extent::{mask_extent, median};
 use rdsr_formats::measure::metrics::{compare_meshes, depth_error, mask_iou, CompareConfig, DepthMap};
-use rdsr_formats::measure::truth::{ground_truth, load_level_meshes, LevelMeshes};
+use crate::location::{level_meshes, Location};
+use rdsr_formats::measure::truth::{ground_truth, LevelMeshes};
 use rdsr_formats::Mesh;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Mutex;
 
 /// What the loss needs beside the model, built by [`Task::init`]: the
@@ -51,7 +52,7 @@ pub struct SdTask {
     /// with SR-Net; used for validation's sketch L1 when given).
     pub sr_run: Option<PathBuf>,
     /// OUT of the shards (the level meshes of the normal distance).
-    pub root: PathBuf,
+    pub root: Location,
     /// The median extent of the train masks (pixels at 128x128) and the
     /// samples it was measured on, recorded in `run.json` (set by [`train`]).
     pub median_extent: Option<(f64, usize)>,
@@ -69,7 +70,7 @@ pub const METRICS: [&str; 7] =
 const VAL_POINTS: usize = 2000;
 
 impl SdTask {
-    pub fn new(config: SdConfig, sr_run: Option<PathBuf>, root: PathBuf) -> Self {
+    pub fn new(config: SdConfig, sr_run: Option<PathBuf>, root: Location) -> Self {
         Self {
             config,
             sr_run,
@@ -134,7 +135,7 @@ impl SdTask {
             .map(|m| (m.level_mesh.clone(), m.level_sha256.clone()))
             .collect();
         if !wanted.is_empty() {
-            have.extend(load_level_meshes(&self.root, &wanted));
+            have.extend(level_meshes(&self.root, &wanted));
         }
         metas.iter().map(|m| ground_truth(m, have)).collect()
     }
@@ -144,7 +145,7 @@ impl SdTask {
 pub fn split_median_extent(split: &Split) -> Result<(f64, usize)> {
     let mut extents = Vec::new();
     for s in &split.shards {
-        let raw = rdsr_formats::shard::read_shard(&s.path)?;
+        let raw = crate::data::open_shard(s, false)?;
         for r in raw {
             let d = r.decode(&s.path)?;
             if let Some(e) = mask_extent(&d.mask, d.width as usize) {
@@ -359,7 +360,7 @@ pub struct SdOptions {
 /// Trains (or resumes) an SD run.
 pub fn train(o: &SdOptions) -> Result<RunSummary> {
     o.config.validate().map_err(|e| anyhow!("config: {e}"))?;
-    let root = o.run.shards.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let root = Location::of_path(&o.run.shards).map_err(|e| anyhow!(e))?.parent();
     let mut task = SdTask::new(o.config.clone(), o.sr_run.clone(), root);
     let split = Split::open(&o.run.shards, "train").map_err(|e| anyhow!("{e}"))?.only_categories(&o.run.categories);
     task.median_extent = Some(split_median_extent(&split)?);
