@@ -39,6 +39,7 @@ for c in slurmctld slurmd sbatch scontrol sinfo squeue scancel; do command -v "$
 command -v munged >/dev/null || need+=(munge)
 if [ ${#need[@]} -gt 0 ]; then
   log "installing ${need[*]}"
+  t=$(now)
   # The packages' scripts would start the system's munged/slurmd: forbid
   # that for this install (policy-rc.d 101) unless a policy is already set.
   policy=
@@ -51,6 +52,7 @@ if [ ${#need[@]} -gt 0 ]; then
   { apt-get update -qq && apt-get install -y -qq --no-install-recommends slurm-wlm munge; } || ok=0
   [ -z "$policy" ] || rm -f "$policy"
   [ "$ok" = 1 ] || fail "apt-get install slurm-wlm munge failed"
+  timings+=("apt-get install $(since "$t") s")
 fi
 log "$(slurmctld -V), $(munged -V 2>&1 | head -n 1)"
 
@@ -283,7 +285,7 @@ expect_states "$summary_job" "- COMPLETED 0:0" "happy summary job"
 same_outputs "$ref" "$T/happy" happy
 check_summaries "$T/happy" "$nobjects" "$nobjects" "" ""
 timings+=("happy (3 tasks) $(since "$t") s")
-log "happy: PASS (every shard, manifest.json and all other outputs byte-identical to make render's)"
+log "happy: PASS (every shard, manifest.json and every other output but the summaries byte-identical to make render's)"
 
 # --- malformed: one truncated mesh ------------------------------------------------------
 # The copy sits at data/example of another folder, submitted from there, so
