@@ -40,6 +40,12 @@ pub enum Command {
         #[arg(long, value_enum, default_value_t = Backend::Flex)]
         backend: Backend,
     },
+    /// burn-collective's global orchestrator, which the nodes of a
+    /// `--nodes N` run meet at; runs until Ctrl-C.
+    Orchestrator {
+        #[arg(long, default_value_t = 3000)]
+        port: u16,
+    },
     /// Writes the template icosphere as an OBJ.
     Template {
         /// Subdivision level (4: the paper's 2562 vertices).
@@ -188,6 +194,25 @@ pub struct RunArgs {
     /// No progress bar and no per-epoch lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Data-parallel replicas in this process, each with its share of
+    /// train.batch_size (gradients averaged by burn-collective).
+    #[arg(long, default_value_t = 1)]
+    pub devices: usize,
+    /// Processes (nodes) of a multi-node run, each with --devices replicas.
+    #[arg(long, default_value_t = 1)]
+    pub nodes: u32,
+    /// This process's index among the --nodes (0 first).
+    #[arg(long, default_value_t = 0)]
+    pub node_rank: u32,
+    /// The orchestrator the nodes meet at (`rdsr-train orchestrator`), e.g. ws://head:3000.
+    #[arg(long)]
+    pub orchestrator: Option<String>,
+    /// This node's address for the others, e.g. ws://node1:3001 (its port is --data-port).
+    #[arg(long)]
+    pub node_address: Option<String>,
+    /// The port this node serves its tensors on.
+    #[arg(long)]
+    pub data_port: Option<u16>,
 }
 
 impl RunArgs {
@@ -210,6 +235,14 @@ impl RunArgs {
             backend: self.backend,
             stop_after: self.stop_after,
             progress: !self.quiet,
+            parallel: crate::engine::parallel::Parallel {
+                devices: self.devices,
+                nodes: self.nodes,
+                rank: self.node_rank,
+                orchestrator: self.orchestrator.clone(),
+                node_address: self.node_address.clone(),
+                data_port: self.data_port,
+            },
             ..RunOptions::new(shards, out)
         }
     }
@@ -281,6 +314,10 @@ pub fn main_with(cli: Cli) -> Result<i32> {
             let cfg = crate::tasks::sd::SdConfig::read(&config)?;
             let sr = SrConfig::read(&sr_config)?.model;
             println!("{}", serde_json::to_string_pretty(&crate::bench::sd_run(&cfg, &sr, batch, steps, backend)?)?);
+            Ok(0)
+        }
+        Command::Orchestrator { port } => {
+            crate::engine::parallel::orchestrator(port)?;
             Ok(0)
         }
         Command::Template { level, radius, out } => {

@@ -615,6 +615,35 @@ impl HostBatch {
     pub fn is_empty(&self) -> bool {
         self.keys.is_empty()
     }
+
+    /// The batch in `n` consecutive shares, as equal as can be (the first
+    /// ones a sample larger), some empty when it has fewer than `n` samples:
+    /// the replicas' shares of data-parallel training.
+    pub fn split(&self, n: usize) -> Vec<HostBatch> {
+        let rr = self.resolution * self.resolution;
+        let (len, n) = (self.len(), n.max(1));
+        let mut start = 0;
+        (0..n)
+            .map(|k| {
+                let size = len / n + usize::from(k < len % n);
+                let r = start..start + size;
+                start += size;
+                let per = |v: &[f32], m: usize| v[r.start * m..r.end * m].to_vec();
+                HostBatch {
+                    keys: self.keys[r.clone()].to_vec(),
+                    last_seq: self.last_seq,
+                    resolution: self.resolution,
+                    normal: per(&self.normal, 3 * rr),
+                    sketch: per(&self.sketch, rr),
+                    has_sketch: self.has_sketch[r.clone()].to_vec(),
+                    mask: per(&self.mask, rr),
+                    silhouettes: per(&self.silhouettes, 6 * rr),
+                    depth: per(&self.depth, rr),
+                    meta: self.meta[r.clone()].to_vec(),
+                }
+            })
+            .collect()
+    }
 }
 
 /// Groups a stream into batches of `size` (the last one may be smaller).

@@ -8,6 +8,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod parallel;
 pub mod report;
 pub mod run;
 
@@ -59,10 +60,11 @@ pub trait RunConfig: serde::Serialize {
 
 /// A network to train: its model, its frozen helpers, its loss and its
 /// validation. `Model` holds every trainable parameter (one optimiser).
-pub trait Task {
-    type Model: Module + Clone;
-    /// The frozen networks and fixed tensors the loss needs, built with the model.
-    type Frozen;
+pub trait Task: Sync {
+    type Model: Module + Clone + Sync;
+    /// The frozen networks and fixed tensors the loss needs, built with the
+    /// model (shared by the replicas of `--devices`).
+    type Frozen: Sync;
     /// The whole configuration file, recorded (`run.json`, `config.toml`) and hashed.
     type Config: RunConfig;
 

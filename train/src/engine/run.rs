@@ -10,6 +10,7 @@ use super::{Init, Metrics, Task};
 use crate::backend::Backend;
 use crate::data::{Batches, EpochStream, Split, StreamOptions};
 use anyhow::{anyhow, bail, Context, Result};
+use super::parallel::{Parallel, Replicas};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};
@@ -34,6 +35,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Train and validate on the shards of these categories only (all when empty).
     pub categories: Vec<String>,
+    /// Data-parallel replicas and nodes (`--devices`, `--nodes`).
+    pub parallel: Parallel,
 }
 
 impl RunOptions {
@@ -49,6 +52,7 @@ impl RunOptions {
             stop_after: None,
             progress: false,
             categories: Vec::new(),
+            parallel: Parallel::default(),
         }
     }
 }
@@ -74,6 +78,9 @@ pub struct RunInfo {
     /// The task's own records (pretrained weights, frozen networks, ...).
     pub provenance: serde_json::Value,
     pub backend: String,
+    /// The replicas and nodes of the newest session (any count trains the same run).
+    #[serde(default)]
+    pub parallel: Parallel,
     pub warnings: Vec<String>,
 }
 
@@ -214,6 +221,8 @@ struct Session<'a, T: Task> {
     title: String,
     headline: Vec<String>,
     stopped: bool,
+    /// The replica threads of `--devices` / `--nodes` (none for one replica).
+    replicas: Option<Replicas>,
 }
 
 /// What one epoch's steps leave for its end.
@@ -247,6 +256,8 @@ impl<'a, T: Task> Session<'a, T> {
         let Init { mut model, frozen, provenance, warnings: init_warnings } = task.init(&ad)?;
         warnings.extend(init_warnings);
         let tc = task.train_config().clone();
+        o.parallel.check(tc.batch_size)?;
+        let replicas = if o.parallel.is_parallel() { Some(Replicas::start(&o.parallel, device.clone())?) } else { None };
         let mut optim = AdamConfig::new()
             .with_beta_1(tc.adam_beta1)
             .with_beta_2(tc.adam_beta2)
@@ -271,6 +282,7 @@ impl<'a, T: Task> Session<'a, T> {
             categories: o.categories.clone(),
             provenance,
             backend: o.backend.name().into(),
+            parallel: o.parallel.clone(),
             warnings: warnings.clone(),
         };
         let info_path = o.out.join("run.json");
@@ -351,6 +363,7 @@ impl<'a, T: Task> Session<'a, T> {
             session_steps: 0,
             session_samples: 0,
             stopped: false,
+            replicas,
         })
     }
 
@@ -382,12 +395,17 @@ impl<'a, T: Task> Session<'a, T> {
     /// One optimiser step on a batch: the loss, backward, Adam at the
     /// schedule's learning rate, and the step's record.
     fn step(&mut self, hb: &crate::data::HostBatch) -> Result<f64> {
-        let (total, terms) = self.task.step(self.model(), &self.frozen, hb)?;
+        let (grads, terms) = match &self.replicas {
+            Some(r) => r.gradients(&self.task, &self.frozen, self.model(), hb)?,
+            None => {
+                let (total, terms) = self.task.step(self.model(), &self.frozen, hb)?;
+                (GradientsParams::from_grads(total.backward(), self.model()), terms)
+            }
+        };
         let loss = terms.total();
         if !loss.is_finite() {
             bail!("the loss is {loss} at step {} (lower train.learning_rate?)", self.state.step + 1);
         }
-        let grads = GradientsParams::from_grads(total.backward(), self.model());
         let lr = self.tc.lr_at(self.state.step, self.total_steps);
         let model = self.model.take().expect("the model is back after every step");
         self.model = Some(self.optim.step(lr, model, grads));
