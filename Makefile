@@ -150,6 +150,20 @@ ABLATION_STEPS ?= 800
 fourleg: bins
 	ABLATION_STEPS=$(ABLATION_STEPS) tests/bench/fourleg.sh "$(PSB)"
 
+# --- GPU check ---------------------------------------------------------------
+
+# What scripts/gpu/check.sh needs on a GPU machine without Rust or network,
+# into target/gpu-bundle (under 64 MiB, docs/gpu-check.md): the wgpu builds of
+# rdsr-train and rdsr-infer (in target/gpu-build, a target folder of their
+# own), example shards, 20 sketches and Debian's Vulkan loader. gpu-check runs
+# the check (on a machine without a GPU it stops at once, exit 2).
+.PHONY: gpu-bundle gpu-check
+gpu-bundle:
+	scripts/gpu/bundle.sh target/gpu-bundle
+
+gpu-check:
+	bash scripts/gpu/check.sh target/gpu-bundle target/gpu-check
+
 # --- tests -------------------------------------------------------------------
 
 $(VENV)/.done: tests/requirements.txt
@@ -194,6 +208,13 @@ bench: bins $(VENV)/.done
 	+$(MAKE) --no-print-directory bench-sd
 	+$(MAKE) --no-print-directory bench-fit
 	+$(MAKE) --no-print-directory bench-serve
+	+$(MAKE) --no-print-directory bench-parallel
+
+# Step time of `rdsr-train sr --devices 1` and `--devices 2` on the example
+# shards -> tests/bench/results/parallel.md (about 3 minutes).
+.PHONY: bench-parallel
+bench-parallel: render train-bin
+	tests/bench/parallel.sh
 
 # `rdsr-infer serve` under a bounded load on loopback (300 requests from 8
 # clients, the inflation and the shipped model) -> tests/bench/results/serve.md.
