@@ -60,6 +60,10 @@ pub struct InferArgs {
     /// No per-sketch lines or progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Burn backend of the learned model's networks (`wgpu`, `cuda`: builds
+    /// with those features); refinement runs on the CPU.
+    #[arg(long, value_enum, default_value_t = rdsr_train::backend::Backend::Flex)]
+    pub backend: rdsr_train::backend::Backend,
 }
 
 /// [`Regions`] on the command line.
@@ -152,6 +156,7 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
         },
         ..InflateConfig::default()
     };
+    crate::learned::set_backend(args.backend);
     let rec = crate::refine::load(args.resolved_method(), args.model.as_deref(), &args.refinement, inflation)?;
     // Drawings are scaled to the training masks' median extent: the model's
     // own record, else the example data's.

@@ -1,8 +1,8 @@
 //! `--method sdnet`: the mesh generator of an `rdsr-train sd` run folder
 //! or a shipped model (SD-Net + DM-Net, its newest checkpoint) on a sketch
-//! in the dataset's form, on the CPU. Its run folder also says how large
-//! the training masks were (their median extent), which the sketch
-//! preprocessing scales to.
+//! in the dataset's form, on the CPU (or `rdsr-infer --backend`'s GPU). Its
+//! run folder also says how large the training masks were (their median
+//! extent), which the sketch preprocessing scales to.
 
 use crate::reconstruct::{Method, Prediction, Reconstruct};
 use crate::sketch_input::Prepared;
@@ -22,11 +22,20 @@ pub struct Learned {
     pub resolution: usize,
 }
 
+/// The backend the networks are loaded on: `flex` unless [`set_backend`] said.
+static BACKEND: std::sync::OnceLock<rdsr_train::backend::Backend> = std::sync::OnceLock::new();
+
+/// Loads the models of this process on `backend` (`rdsr-infer --backend`;
+/// the first call wins). Refinement stays on the CPU.
+pub fn set_backend(backend: rdsr_train::backend::Backend) {
+    let _ = BACKEND.set(backend);
+}
+
 impl Learned {
     /// Loads `dir`; a missing folder, a folder that is not an `rdsr-train sd`
     /// run, or one made by another version is an error naming it.
     pub fn load(dir: &Path) -> Result<Self> {
-        let device = rdsr_train::backend::Backend::Flex.device();
+        let device = BACKEND.get().copied().unwrap_or_default().device();
         let run = load_run(dir, &device).with_context(|| format!("--model {}", dir.display()))?;
         Ok(Self {
             median_extent: run.median_extent,
