@@ -337,14 +337,7 @@ fn read_samples(
     let raw: Vec<(PathBuf, std::result::Result<Vec<RawSample>, String>)> = shards
         .par_iter()
         .map(|s| {
-            let at = root.join(&s.path);
-            let info = ShardInfo {
-                path: at.name(),
-                at,
-                samples: s.samples,
-                sha256: s.sha256.clone(),
-                category: s.category.clone(),
-            };
+            let info = ShardInfo::of(&root, s);
             // The error without the shard's path, which is the failure's key.
             let what = |e: rdsr_formats::shard::ShardError| match e.key {
                 Some(k) => format!("sample {k}: {}", e.what),

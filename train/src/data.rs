@@ -42,6 +42,14 @@ pub struct ShardInfo {
     pub category: String,
 }
 
+impl ShardInfo {
+    /// The manifest's entry `s` of the shards folder `root`.
+    pub fn of(root: &Location, s: &rdsr_formats::meta::ManifestShard) -> Self {
+        let at = root.join(&s.path);
+        Self { path: at.name(), at, samples: s.samples, sha256: s.sha256.clone(), category: s.category.clone() }
+    }
+}
+
 /// The shards of one split of `shards_dir/manifest.json`, in manifest order,
 /// and the manifest's SHA-256 (recorded by runs). `shards_dir` may be a URL
 /// or a `pipe:` command ([`Location`]).
@@ -74,16 +82,7 @@ impl Split {
             has_sketches: !selected.is_empty() && selected.iter().all(|s| s.has_sketches),
             shards: selected
                 .into_iter()
-                .map(|s| {
-                    let at = root.join(&s.path);
-                    ShardInfo {
-                        path: at.name(),
-                        at,
-                        samples: s.samples,
-                        sha256: s.sha256.clone(),
-                        category: s.category.clone(),
-                    }
-                })
+                .map(|s| ShardInfo::of(&root, s))
                 .collect(),
             manifest_sha256: sha256_hex(&bytes),
         })

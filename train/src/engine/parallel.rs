@@ -164,7 +164,7 @@ impl Replicas {
             };
             // Every replica's gradient counts by its share of the batch.
             let weight = (share.len() * p.replicas()) as f32 / total as f32;
-            let mut flat = Flatten::new(&mut grads, weight);
+            let mut flat = Flatten { grads: &grads, weight, buffer: Vec::new() };
             replica.visit(&mut flat);
             let mut buffer = flat.buffer;
             buffer.extend(terms_row(&terms, task.terms().len(), p.replicas()));
@@ -231,15 +231,9 @@ fn terms_from_row(row: &[f32]) -> Terms {
 /// Every float parameter's gradient (zeros where this replica has none),
 /// scaled by the replica's weight, then a presence flag a parameter.
 struct Flatten<'a> {
-    grads: &'a mut GradientsParams,
+    grads: &'a GradientsParams,
     weight: f32,
     buffer: Vec<f32>,
-}
-
-impl<'a> Flatten<'a> {
-    fn new(grads: &'a mut GradientsParams, weight: f32) -> Self {
-        Self { grads, weight, buffer: Vec::new() }
-    }
 }
 
 impl ModuleVisitor for Flatten<'_> {
