@@ -123,7 +123,10 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &dyn Rec
         let mut rows = vec![crate::preview::MeshRow { label: "mesh", mesh: &pred.mesh, sr: panel(&sketches[0]) }];
         if let Some(before) = &pred.unrefined {
             rows[0].label = "refined";
-            rows.push(crate::preview::MeshRow { label: "before refinement", mesh: before, sr: panel(&sketches[1]) });
+            // With a learned model the refinement starts from the inflation; the network's mesh is its guide.
+            let label =
+                if rec.method() == crate::reconstruct::Method::Sdnet { "network's mesh" } else { "before refinement" };
+            rows.push(crate::preview::MeshRow { label, mesh: before, sr: panel(&sketches[1]) });
         }
         let png = crate::preview::preview(&input, &prepared, &rows, &footer).png();
         rdsr_formats::atomic::write_atomic(&args.out.join(format!("{stem}.preview.png")), &png)?;

@@ -187,6 +187,8 @@ pub struct EvalOutcome {
     pub seconds: f64,
     /// The test-time refinement steps the reconstructor ran (0: none).
     pub refine_steps: usize,
+    /// What that refinement did, in words ([`Reconstruct::refinement`]).
+    pub refinement: String,
 }
 
 /// The prediction for a sample, from its sketch and its mask as training
@@ -482,7 +484,8 @@ pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
         })
         .collect::<Result<Vec<_>>>()?;
     let (refine_steps, seconds) = (rec.refine_steps(), start.elapsed().as_secs_f64());
-    Ok(EvalOutcome { results, failed, attempted, gallery, seconds, refine_steps })
+    let refinement = rec.refinement();
+    Ok(EvalOutcome { results, failed, attempted, gallery, seconds, refine_steps, refinement })
 }
 
 /// `rdsr-eval --shards ...`: evaluates, writes every output and prints the

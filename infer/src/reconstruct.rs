@@ -111,6 +111,11 @@ pub trait Reconstruct: Send + Sync {
     fn refine_steps(&self) -> usize {
         0
     }
+    /// What its test-time refinement does, in words (the evaluation
+    /// report's; empty when it has none).
+    fn refinement(&self) -> String {
+        String::new()
+    }
 }
 
 /// Poisson inflation of the silhouette ([`crate::inflate`]).

@@ -8,7 +8,7 @@ use crate::reconstruct::{Method, Options, Prediction, Reconstruct};
 use crate::sketch_input::Prepared;
 use anyhow::{Context as _, Result};
 use rdsr_formats::Mesh;
-use rdsr_train::refine::{RefineConfig, Refiner, Run};
+use rdsr_train::refine::{RefineConfig, Refiner, Run, Start};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -120,27 +120,32 @@ impl Reconstruct for Refined {
             return Ok(p);
         }
         let size = input.mask.width() as usize;
-        let prior = match self.refiner.uses_normal_prior() {
-            true => Some(crate::inflate::inflate(&input.mask, &self.inflation)?.mesh),
+        let config = &self.refiner.config;
+        // A learned model's mesh knows the unseen views; the baselines do not.
+        let learned = self.inner.method() == Method::Sdnet;
+        let from_inflation = learned && config.start == Start::Inflation;
+        let inflated = match self.refiner.uses_normal_prior() || from_inflation {
+            true => Some(crate::inflate::inflate(&input.mask, &self.inflation)?),
             false => None,
         };
+        let prior = inflated.as_ref().map(|i| &i.mesh);
+        let (start, regions) = match (from_inflation, &inflated) {
+            (true, Some(i)) => (&i.mesh, i.regions),
+            _ => (&p.mesh, p.regions),
+        };
+        let guided = learned && (config.views_weight > 0.0 || config.depth_weight > 0.0);
         let run = Run {
             steps: Some(steps),
-            prior: prior.as_ref().map(|m| (&m.positions[..], &m.faces[..])),
+            prior: prior.map(|m| (&m.positions[..], &m.faces[..])),
+            guide: guided.then(|| (&p.mesh.positions[..], &p.mesh.faces[..])),
             progress: options.progress,
         };
         let r = self
             .refiner
-            .refine(&p.mesh.positions, &p.mesh.faces, input.sketch.as_raw(), input.mask.as_raw(), size, &run)
+            .refine(&start.positions, &start.faces, input.sketch.as_raw(), input.mask.as_raw(), size, &run)
             .with_context(|| format!("refining the {} mesh", self.inner.method().name()))?;
-        let mesh = Mesh::new(r.positions, p.mesh.faces.clone());
-        Ok(Prediction {
-            mesh,
-            normals: r.normals,
-            regions: p.regions,
-            unrefined: Some(p.mesh),
-            refine_losses: r.losses,
-        })
+        let mesh = Mesh::new(r.positions, start.faces.clone());
+        Ok(Prediction { mesh, normals: r.normals, regions, unrefined: Some(p.mesh), refine_losses: r.losses })
     }
     fn needs_sketch(&self) -> bool {
         self.inner.needs_sketch() || self.refiner.uses_sketch()
@@ -161,6 +166,31 @@ impl Reconstruct for Refined {
     }
     fn refine_steps(&self) -> usize {
         self.refiner.config.steps
+    }
+    fn refinement(&self) -> String {
+        let c = &self.refiner.config;
+        let learned = self.inner.method() == Method::Sdnet;
+        let mut s = match (learned, c.start) {
+            (true, Start::Inflation) => format!("{} Adam steps on the drawing's inflation", c.steps),
+            _ => format!("{} Adam steps on the {} mesh", c.steps, self.inner.method().name()),
+        };
+        if learned && c.views_weight > 0.0 {
+            s += &format!(", the five unseen views against the SD-Net mesh's (x {})", c.views_weight);
+        }
+        if learned && c.depth_weight > 0.0 {
+            s += &format!(", the front's relative depth against the SD-Net mesh's (x {})", c.depth_weight);
+        }
+        s += ", the front view: silhouette";
+        if let Some(sr) = &self.refiner.sr_run {
+            s += &format!(", SR-Net sketch (x {}, {})", c.sketch_weight, sr.display());
+        }
+        if self.refiner.uses_normal_prior() {
+            s += &format!(
+                ", the inflation's normals (x {} at {}x{})",
+                c.normal_prior_weight, c.normal_prior_resolution, c.normal_prior_resolution
+            );
+        }
+        s + ", Eq. 12-14"
     }
 }
 

@@ -1,7 +1,9 @@
 //! The learned path: a small SD run trained here (CPU preset, a frozen
 //! SR-Net trained here too) on one example object, then `rdsr-infer
 //! --method sdnet` on one of its sketches writes a closed mesh whose front
-//! silhouette matches the sketch's mask better than the template sphere's;
+//! silhouette matches the sketch's mask better than the template sphere's
+//! (the network's deformed template with `--refine 0`, the refined
+//! inflation by default);
 //! `rdsr-eval --method sdnet` evaluates the split with it. Alone in its
 //! test binary (Burn's device RNG is process-wide).
 
@@ -68,35 +70,43 @@ fn sdnet_checkpoint_reconstructs_a_sketch() {
     let dir = tempfile::tempdir().unwrap();
     sketch.save(dir.path().join("pitted.png")).unwrap();
     mask.save(dir.path().join("pitted-mask.png")).unwrap();
-    let res = dir.path().join("out");
-    let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
-        .arg(dir.path().join("pitted.png"))
-        .arg("--mask")
-        .arg(dir.path().join("pitted-mask.png"))
-        .args(["--method", "sdnet", "--save-input", "--preview", "--model"])
-        .arg(out.join("sd"))
-        .arg("--out")
-        .arg(&res)
-        .output()
-        .unwrap();
-    let (stdout, stderr) = (String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
-    println!("{stdout}{stderr}");
-    assert!(r.status.success(), "{stderr}");
-    let mesh = rdsr_formats::io::read_mesh(&res.join("pitted.obj")).unwrap();
-    assert_eq!(mesh.positions.len(), 2562);
-    assert_closed_genus0(&mesh, rdsr_formats::topology::topology(&mesh).components);
-    assert!(res.join("pitted.preview.png").exists());
-    // The front silhouette against the prepared mask, and the sphere's.
-    let prepared = image::open(res.join("pitted.mask.png")).unwrap().to_luma8();
+    // The default (refinement from the inflation, the network's mesh as its guide) and --refine 0 (the network's mesh).
+    let infer = |name: &str, extra: &[&str]| {
+        let res = dir.path().join(name);
+        let r = Command::new(env!("CARGO_BIN_EXE_rdsr-infer"))
+            .arg(dir.path().join("pitted.png"))
+            .arg("--mask")
+            .arg(dir.path().join("pitted-mask.png"))
+            .args(["--method", "sdnet", "--save-input", "--preview", "--model"])
+            .arg(out.join("sd"))
+            .args(extra)
+            .arg("--out")
+            .arg(&res)
+            .output()
+            .unwrap();
+        let (stdout, stderr) = (String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
+        println!("{stdout}{stderr}");
+        assert!(r.status.success(), "{stderr}");
+        assert!(res.join("pitted.preview.png").exists());
+        let mesh = rdsr_formats::io::read_mesh(&res.join("pitted.obj")).unwrap();
+        assert_closed_genus0(&mesh, rdsr_formats::topology::topology(&mesh).components);
+        let prepared = image::open(res.join("pitted.mask.png")).unwrap().to_luma8();
+        (mesh, prepared)
+    };
+    let (network, _) = infer("raw", &["--refine", "0"]);
+    assert_eq!(network.positions.len(), 2562, "--refine 0 writes the network's deformed template");
+    let (mesh, prepared) = infer("out", &[]);
+    // The front silhouettes against the prepared mask, and the sphere's.
     let truth: Vec<bool> = prepared.as_raw().iter().map(|&v| v > 127).collect();
     let iou_of = |m: &rdsr_formats::Mesh| {
         let dm = rdsr_infer::views::front_depth(m);
         rdsr_formats::measure::metrics::mask_iou(&dm.mask, &truth)
     };
     let (sphere, _) = rdsr_infer::eval::sphere_mesh();
-    let (ours, theirs) = (iou_of(&mesh), iou_of(&sphere));
-    println!("front silhouette IoU against the sketch's mask: sdnet {ours:.3}, sphere {theirs:.3}");
-    assert!(ours > theirs, "sdnet {ours} vs sphere {theirs}");
+    let (ours, raw, theirs) = (iou_of(&mesh), iou_of(&network), iou_of(&sphere));
+    println!("front silhouette IoU against the sketch's mask: sdnet {ours:.3} (refined), {raw:.3} (--refine 0), sphere {theirs:.3}");
+    assert!(raw > theirs, "sdnet --refine 0 {raw} vs sphere {theirs}");
+    assert!(ours >= 0.9 && ours >= raw, "sdnet refined {ours} vs --refine 0 {raw}");
 
     // rdsr-eval with the model on a few samples.
     let ev = dir.path().join("eval");

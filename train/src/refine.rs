@@ -9,7 +9,11 @@
 //!   mesh's own, each eroded by a pixel), when an SR-Net is given;
 //! * Eq. 12-14 on the mesh's own topology;
 //! * a normal prior: the front normal map of the silhouette's inflation
-//!   (the caller's prior mesh), where both meshes cover the drawing.
+//!   (the caller's prior mesh), where both meshes cover the drawing;
+//! * the five unseen views: the IoU loss of the antialiased silhouettes in
+//!   the other five training views against a guide mesh's hard ones (the
+//!   network's prediction), when refinement starts from the inflation
+//!   ([`Start::Inflation`]) or keeps a prediction's unseen views.
 //!
 //! Eq. 10-11 (the perceptual term on the line mask m) are left out: the CPU
 //! presets have no VGG16 weights (`vgg_weights = ""`), and random frozen
@@ -73,6 +77,45 @@ pub struct RefineConfig {
     /// deformation that keeps the prediction's own detail) instead of on
     /// the mesh (which also smooths and shrinks what it was given).
     pub regularise_displacement: bool,
+    /// Which mesh refinement moves when the reconstruction is a learned
+    /// model's: its own ([`Start::Prediction`]) or the drawing's inflation,
+    /// guided in the unseen views by it ([`Start::Inflation`]). The
+    /// baselines (inflation, sphere) are refined from themselves.
+    pub start: Start,
+    /// Weight of the five unseen views' IoU loss against the guide mesh's
+    /// hard silhouettes (0: off); the term is on when the caller gives a
+    /// guide ([`Run::guide`]: `rdsr-infer` gives a learned model's mesh).
+    /// On the four-legs validation split, from the inflation: x 0 scored
+    /// 40.7 degrees of normal distance (the inflation 40.5), x 0.1-0.5
+    /// 39.5-39.9, x 1 40.4 and x 2 41.2; x 0.25 had the best Chamfer-L2 and
+    /// F-scores too (`tests/bench/results/learning.md` section 10).
+    pub views_weight: f64,
+    /// Pixels of the unseen views' silhouettes (square).
+    pub views_resolution: usize,
+    /// Weight of the guide mesh's front depth as a target: the masked L1
+    /// of the two front depth maps, each less its mean, where the drawing
+    /// and both meshes cover a pixel, at `normal_prior_resolution` (the
+    /// relative depth of the parts, which the inflation puts in one plane).
+    /// 0 turns it off; on when the caller gives a guide. On the four-legs
+    /// validation split x 1 lowered the normal distance by 0.24 degrees
+    /// and the depth error by 1.4%; x 3 and x 10 did not help, nor did
+    /// 64x64 maps or masks eroded by a pixel (`tests/bench/results/learning.md`
+    /// section 10).
+    pub depth_weight: f64,
+}
+
+/// The mesh test-time refinement starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Start {
+    /// The reconstruction (SD-Net's mesh, the inflation, the sphere).
+    Prediction,
+    /// The Poisson inflation of the drawing's silhouette, with the
+    /// reconstruction as the guide of the five unseen views: the
+    /// inflation's round cross-sections (Teddy's prior: a rim's normal is
+    /// perpendicular to the view) and the network's depth extent.
+    #[default]
+    Inflation,
 }
 
 /// The default number of steps of `--refine` with `--method sdnet`: on the
@@ -97,6 +140,10 @@ impl Default for RefineConfig {
             normal_prior_weight: 0.1,
             normal_prior_resolution: 32,
             regularise_displacement: true,
+            start: Start::Inflation,
+            views_weight: 0.25,
+            views_resolution: 64,
+            depth_weight: 1.0,
         }
     }
 }
@@ -125,6 +172,8 @@ pub struct Run<'a> {
     pub steps: Option<usize>,
     /// The normal prior's mesh (positions, faces), when the prior is on.
     pub prior: Option<(&'a [DVec3], &'a [[u32; 3]])>,
+    /// The guide mesh of the unseen views (positions, faces); none: the term is off.
+    pub guide: Option<(&'a [DVec3], &'a [[u32; 3]])>,
     /// Called with (step, steps) before each step and after the last; false
     /// stops the refinement with [`Cancelled`] (a superseded request).
     pub progress: Option<&'a (dyn Fn(usize, usize) -> bool + Sync)>,
@@ -240,24 +289,51 @@ impl Refiner {
         if self.uses_normal_prior() && (rp == 0 || !size.is_multiple_of(rp)) {
             bail!("the input's {size}x{size} is not a multiple of the normal prior's {rp}x{rp}");
         }
+        let drawn_at_rp = crate::data::reduce_l8(mask, size, rp, false);
         let normal_prior = match prior.filter(|_| self.uses_normal_prior()) {
             Some((p, f)) => {
                 let front = front_camera(rp);
                 let r = Renderer::new(p.len(), f.to_vec(), &[front.clone()], &front, soft, ad)?;
                 let target = r.front(positions_tensor(p, ad))?;
-                let own = match rp == rk {
-                    true => None,
-                    false => Some(Renderer::new(nv, template.faces.clone(), &[front.clone()], &front, soft, ad)?),
-                };
-                let both: Vec<f32> = crate::data::reduce_l8(mask, size, rp, false)
-                    .iter()
-                    .zip(to_host(target.mask)?)
-                    .map(|(a, b)| a * b)
-                    .collect();
-                Some((own, target.normal.detach(), both))
+                let both: Vec<f32> = drawn_at_rp.iter().zip(to_host(target.mask)?).map(|(a, b)| a * b).collect();
+                Some((target.normal.detach(), both))
             }
             None if self.uses_normal_prior() => bail!("the normal prior is on but no prior mesh was given"),
             None => None,
+        };
+        let unseen = match run.guide.filter(|_| c.views_weight > 0.0) {
+            Some((gp, gf)) => {
+                let rv = c.views_resolution;
+                if rv == 0 {
+                    bail!("views_resolution must be > 0");
+                }
+                let cams = six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, rv as u32, rv as u32)[1..].to_vec();
+                let guide = Renderer::new(gp.len(), gf.to_vec(), &cams, &cams[0], soft, ad)?;
+                let host: Vec<f32> = gp.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+                let hard: Vec<f32> = guide.hard_silhouettes(&host, 1)?.iter().map(|&h| h as u8 as f32).collect();
+                let target = Tensor::from_data(TensorData::new(hard, [1, cams.len(), rv, rv]), ad);
+                Some((Renderer::new(nv, template.faces.clone(), &cams, &cams[0], soft, ad)?, target))
+            }
+            None => None,
+        };
+        let depth_guide = match run.guide.filter(|_| c.depth_weight > 0.0) {
+            Some((gp, gf)) => {
+                if rp == 0 || !size.is_multiple_of(rp) {
+                    bail!("the input's {size}x{size} is not a multiple of the depth term's {rp}x{rp}");
+                }
+                let front = front_camera(rp);
+                let g = Renderer::new(gp.len(), gf.to_vec(), &[front.clone()], &front, soft, ad)?
+                    .front(positions_tensor(gp, ad))?;
+                let both: Vec<f32> = drawn_at_rp.iter().zip(to_host(g.mask)?).map(|(a, b)| a * b).collect();
+                Some((g.depth.detach(), both))
+            }
+            None => None,
+        };
+        // The front render at rp: the sketch term's when rp is SR-Net's resolution, else its own.
+        let at_rp = normal_prior.is_some() || depth_guide.is_some();
+        let own_front = match at_rp && rp != rk {
+            true => Some(Renderer::new(nv, template.faces.clone(), &[front_camera(rp)], &front_camera(rp), soft, ad)?),
+            false => None,
         };
         let mut model = Offsets { delta: Param::from_tensor(Tensor::zeros([1, nv, 3], ad)) };
         let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
@@ -267,7 +343,7 @@ impl Refiner {
             let sil = renderer.silhouettes(verts.clone())?;
             let mut loss = weighted_iou_loss(sil, target_mask.clone(), None).mul_scalar(c.silhouette_weight);
             // One front render serves the sketch term and a prior at SR-Net's resolution.
-            let shared = self.sketcher.is_some() || (normal_prior.is_some() && rp == rk);
+            let shared = self.sketcher.is_some() || (at_rp && rp == rk);
             let front = if shared { Some(renderer.front(verts.clone())?) } else { None };
             if let (Some(s), Some((target, inner)), Some(f)) = (&self.sketcher, &sketch_target, &front) {
                 let r = s.resolution;
@@ -278,14 +354,28 @@ impl Refiner {
                 let term = masked_l1_image_mean(drawn, target.clone(), mask_tensor(m, 1, r, ad));
                 loss = loss + term.mul_scalar(c.sketch_weight);
             }
-            if let Some((own, target, both)) = &normal_prior {
-                let f = match &front {
-                    Some(f) if rp == rk => f.clone(),
-                    _ => own.as_ref().expect("a renderer of its own when not shared").front(verts.clone())?,
-                };
-                let m: Vec<f32> = both.iter().zip(to_host(f.mask)?).map(|(a, b)| a * b).collect();
-                let term = masked_l1(f.normal, target.clone(), mask_tensor(m, 1, rp, ad));
+            let fp = match (&own_front, &front) {
+                (Some(own), _) => Some(own.front(verts.clone())?),
+                (None, Some(f)) if at_rp => Some(f.clone()),
+                _ => None,
+            };
+            let own_mask = match &fp {
+                Some(f) => to_host(f.mask.clone())?,
+                None => Vec::new(),
+            };
+            if let (Some((target, both)), Some(f)) = (&normal_prior, &fp) {
+                let m: Vec<f32> = both.iter().zip(&own_mask).map(|(a, b)| a * b).collect();
+                let term = masked_l1(f.normal.clone(), target.clone(), mask_tensor(m, 1, rp, ad));
                 loss = loss + term.mul_scalar(c.normal_prior_weight);
+            }
+            if let (Some((target, both)), Some(f)) = (&depth_guide, &fp) {
+                let m = mask_tensor(both.iter().zip(&own_mask).map(|(a, b)| a * b).collect(), 1, rp, ad);
+                let term = masked_l1(centred(f.depth.clone(), &m), centred(target.clone(), &m), m);
+                loss = loss + term.mul_scalar(c.depth_weight);
+            }
+            if let Some((own, target)) = &unseen {
+                let term = weighted_iou_loss(own.silhouettes(verts.clone())?, target.clone(), None);
+                loss = loss + term.mul_scalar(c.views_weight);
             }
             let smooth = if c.regularise_displacement { model.delta.val() } else { verts.clone() };
             loss = loss
@@ -312,6 +402,14 @@ impl Refiner {
         let normals = vertex_normals(verts.clone(), &topo.corners);
         Ok(Refined { positions: points(&to_host(verts)?), normals: points(&to_host(normals)?), losses })
     }
+}
+
+/// A map less its mean over `mask`, zero outside it (depth maps compared
+/// up to a shift along the view, as the depth map error does).
+fn centred(map: Tensor<4>, mask: &Tensor<4>) -> Tensor<4> {
+    let n = mask.clone().sum().add_scalar(1e-6);
+    let mean = (map.clone() * mask.clone()).sum() / n;
+    (map - mean.reshape([1, 1, 1, 1])) * mask.clone()
 }
 
 /// The training data's front camera (the first of the six) at `r x r` pixels.

@@ -148,7 +148,64 @@ fn the_normal_prior_rounds_a_fin_and_progress_can_cancel() {
     assert!(e.contains("no prior mesh"), "{e}");
     // A callback that says stop: Cancelled after its step.
     let stop = |step: usize, _: usize| step < 3;
-    let run = Run { prior: Some((&round, &rf)), progress: Some(&stop), steps: Some(10) };
+    let run = Run { prior: Some((&round, &rf)), progress: Some(&stop), steps: Some(10), guide: None };
     let e = refiner.refine(&fin, &ff, &sketch, &mask, SIZE, &run).err().unwrap();
     assert!(e.downcast_ref::<Cancelled>().is_some(), "{e:#}");
+}
+
+/// The hard silhouettes of the five unseen views (64x64) of a mesh.
+fn unseen_masks(positions: &[DVec3], faces: &[[u32; 3]]) -> Vec<bool> {
+    let cams = six_cameras(3.0, 50.0, 64, 64);
+    let device = rdsr_train::backend::Backend::Flex.device();
+    let r = Renderer::new(positions.len(), faces.to_vec(), &cams[1..], &cams[1], Default::default(), &device).unwrap();
+    let xyz: Vec<f32> = positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    r.hard_silhouettes(&xyz, 1).unwrap()
+}
+
+/// The guide's terms: a sphere with the right front silhouette but too
+/// thin in depth takes the guide's depth (an ellipsoid elongated along the
+/// view) in the other five views' hard silhouettes, while its front
+/// silhouette stays; the front depth term alone thickens it too; without
+/// either, or without a guide, it keeps its depth.
+#[test]
+fn the_unseen_views_follow_the_guide_mesh() {
+    let (start, faces) = sphere(DVec3::new(0.45, 0.45, 0.25), DVec3::ZERO);
+    let (guide, gf) = sphere(DVec3::new(0.45, 0.45, 0.75), DVec3::ZERO);
+    let front = front_mask(&guide, &gf);
+    let mask: Vec<u8> = front.iter().map(|&b| if b { 255 } else { 0 }).collect();
+    let sketch = vec![0u8; SIZE * SIZE];
+    let want = unseen_masks(&guide, &gf);
+    let before = mask_iou(&unseen_masks(&start, &faces), &want);
+    let refined = |views_weight: f64, depth_weight: f64, guide: Option<(&[DVec3], &[[u32; 3]])>| {
+        let config =
+            RefineConfig { steps: 80, normal_prior_weight: 0.0, views_weight, depth_weight, ..RefineConfig::default() };
+        Refiner::new(config, None).unwrap().refine(
+            &start,
+            &faces,
+            &sketch,
+            &mask,
+            SIZE,
+            &Run { guide, ..Run::default() },
+        )
+    };
+    let g = Some((&guide[..], &gf[..]));
+    let (views, depth, neither) =
+        (refined(1.0, 0.0, g).unwrap(), refined(0.0, 1.0, g).unwrap(), refined(0.0, 0.0, g).unwrap());
+    let iou = |r: &rdsr_train::refine::Refined| mask_iou(&unseen_masks(&r.positions, &faces), &want);
+    let front_iou = mask_iou(&front_mask(&views.positions, &faces), &front);
+    eprintln!(
+        "unseen views' IoU {before:.3} -> {:.3} with the views' term, {:.3} with the depth term, {:.3} with neither; front {front_iou:.3}",
+        iou(&views),
+        iou(&depth),
+        iou(&neither)
+    );
+    assert!(before < 0.8, "the start must be far off ({before:.3})");
+    assert!(iou(&views) >= 0.9, "unseen views' IoU with the term {:.3}", iou(&views));
+    assert!(iou(&neither) < before + 0.05, "without the terms the depth should stay ({:.3})", iou(&neither));
+    // The depth term sees the front relief alone: the front's farthest reach along the view.
+    let relief = |r: &rdsr_train::refine::Refined| r.positions.iter().map(|p| p.z.abs()).fold(0.0, f64::max);
+    eprintln!("relief along the view: {:.3} with the depth term, {:.3} with neither", relief(&depth), relief(&neither));
+    assert!(relief(&depth) > relief(&neither) + 0.1, "the depth term did not deepen the front ({:.3})", relief(&depth));
+    assert!(front_iou >= 0.95, "the front silhouette must stay ({front_iou:.3})");
+    assert_eq!(refined(1.0, 1.0, None).unwrap().positions, neither.positions, "no guide: the terms are off");
 }

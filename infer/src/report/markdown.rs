@@ -17,16 +17,7 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
     writeln!(s, "* Method: `{}`, {}.", args.method.name(), args.method.describe()).unwrap();
     match outcome.refine_steps {
         0 => writeln!(s, "* Test-time refinement: none.").unwrap(),
-        n => writeln!(
-            s,
-            "* Test-time refinement: {n} Adam steps through the front view (silhouette{}, Eq. 12-14).",
-            match (&args.sr, args.method) {
-                (Some(p), _) => format!(", SR-Net sketch of {}", p.display()),
-                (None, crate::reconstruct::Method::Sdnet) => ", the model's SR-Net sketch".to_string(),
-                _ => String::new(),
-            }
-        )
-        .unwrap(),
+        _ => writeln!(s, "* Test-time refinement: {}.", outcome.refinement).unwrap(),
     }
     writeln!(
         s,
