@@ -13,7 +13,15 @@
 //! * the five unseen views: the IoU loss of the antialiased silhouettes in
 //!   the other five training views against a guide mesh's hard ones (the
 //!   network's prediction), when refinement starts from the inflation
-//!   ([`Start::Inflation`]) or keeps a prediction's unseen views.
+//!   ([`Start::Inflation`]) or keeps a prediction's unseen views;
+//! * the guide's front depth, each map less its mean, where the drawing and
+//!   both meshes cover a pixel (the parts' relative depth).
+//!
+//! With a learned model `rdsr-infer` refines the drawing's inflation with
+//! the network's mesh as the guide: on the four-legs test split 39.9
+//! degrees of normal distance, against 41.0 for the inflation and 43.9 for
+//! the network's mesh refined through the front view alone
+//! (`tests/bench/results/learning.md` section 10).
 //!
 //! Eq. 10-11 (the perceptual term on the line mask m) are left out: the CPU
 //! presets have no VGG16 weights (`vgg_weights = ""`), and random frozen
