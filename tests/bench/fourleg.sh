@@ -17,6 +17,8 @@
 #   tests/bench/fourleg.sh [PSB_ZIP]
 #
 # SR_STEPS, SD_STEPS, VARIANT, ABLATION_STEPS, WORK, RESULT, REFINE_RESULT and SHIP override the defaults.
+# In RESULT and REFINE_RESULT, the text from a line starting
+# "<!-- kept by fourleg.sh:" on is written by hand and kept.
 set -euo pipefail
 ZIP=${1:-../shared/data/MeshsegBenchmark-1.0.zip}
 SR_STEPS=${SR_STEPS:-2000}
@@ -83,7 +85,7 @@ if [ "$ABLATION_STEPS" != 0 ]; then
   WORK="$WORK" SKIP_DATA=1 SR_STEPS="$SR_STEPS" tests/bench/sd_ablation.sh "$ZIP" "$ABLATION_STEPS"
 fi
 t6=$(date +%s)
-python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" "$((t6 - t5))" "$ABLATION_STEPS" > "$RESULT" <<'PY'
+python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" "$((t6 - t5))" "$ABLATION_STEPS" "$RESULT" > "$RESULT.tmp" <<'PY'
 import datetime, json, os, sys
 sys.path.insert(0, "tests/bench")
 from benchlib import METRICS_HEAD, cpu_model, eval_rows, metrics_cells
@@ -117,13 +119,23 @@ print(f"(training budget: 120 min), evaluation {t_eval / 60:.1f} min, refinement
 print(f"ablation ({ablation_steps} steps a variant, `ablation.md`) {took(t_ablation) if ablation_steps else 'skipped'}.\n")
 print(HEAD)
 names = [("sphere", "sphere"), ("inflate", "inflate"), ("inflate + refine 50 (this SR-Net)", "inflate-refine"),
-         ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 80 steps)", "sdnet-refine")]
+         ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 80 steps from the inflation, the network as the guide)", "sdnet-refine")]
 for name, folder in names:
     rs = rows(folder)
     if rs:
         print(line(name, rs))
 print("| paper, full (128x128, 800 epochs, 8 V100s) | 0.014 | | 8.7 | | | | |")
 print("\nMeans over the test samples (each eval folder's report.md has medians, per-sample rows and a gallery).")
+# What follows the marker line in a report is written by hand: it is kept.
+MARK = "<!-- kept by fourleg.sh:"
+def kept(path):
+    try:
+        text = open(path).read()
+    except OSError:
+        return ""
+    i = text.find(MARK)
+    return "" if i < 0 else "\n" + text[i:]
+refine_kept = kept(refine_result)
 with open(refine_result, "w") as f:
     print("# Test-time refinement: the metrics against the number of steps\n", file=f)
     print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `tests/bench/fourleg.sh`: the four-legs model", file=f)
@@ -135,5 +147,8 @@ with open(refine_result, "w") as f:
         if rs:
             sec = float(open(f"{work}/eval/refine-curve/{n}/wall_seconds").read()) / len(rs)
             print(line(str(n), rs) + f" {sec:.2f} |", file=f)
+    f.write(refine_kept)
+print(kept(sys.argv[13]), end="")
 PY
+mv "$RESULT.tmp" "$RESULT"
 cat "$RESULT" "$REFINE_RESULT"
