@@ -106,6 +106,14 @@ pub fn refinable(
     Box::new(Refined { inner: rec, refiner, inflation })
 }
 
+impl Refined {
+    /// Whether the reconstruction is a learned model's, whose mesh knows
+    /// the unseen views and guides refinement; the baselines' do not.
+    fn learned(&self) -> bool {
+        self.inner.method() == Method::Sdnet
+    }
+}
+
 impl Reconstruct for Refined {
     fn method(&self) -> Method {
         self.inner.method()
@@ -121,8 +129,7 @@ impl Reconstruct for Refined {
         }
         let size = input.mask.width() as usize;
         let config = &self.refiner.config;
-        // A learned model's mesh knows the unseen views; the baselines do not.
-        let learned = self.inner.method() == Method::Sdnet;
+        let learned = self.learned();
         let from_inflation = learned && config.start == Start::Inflation;
         let inflated = match self.refiner.uses_normal_prior() || from_inflation {
             true => Some(crate::inflate::inflate(&input.mask, &self.inflation)?),
@@ -169,7 +176,7 @@ impl Reconstruct for Refined {
     }
     fn refinement(&self) -> String {
         let c = &self.refiner.config;
-        let learned = self.inner.method() == Method::Sdnet;
+        let learned = self.learned();
         let mut s = match (learned, c.start) {
             (true, Start::Inflation) => format!("{} Adam steps on the drawing's inflation", c.steps),
             _ => format!("{} Adam steps on the {} mesh", c.steps, self.inner.method().name()),

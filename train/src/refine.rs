@@ -294,8 +294,10 @@ impl Refiner {
             (mask_tensor(crate::data::reduce_l8(sketch, size, r, true), 1, r, ad), inner)
         });
         let rp = c.normal_prior_resolution;
-        if self.uses_normal_prior() && (rp == 0 || !size.is_multiple_of(rp)) {
-            bail!("the input's {size}x{size} is not a multiple of the normal prior's {rp}x{rp}");
+        // The front maps at rp: the normal prior's and the guide's depth.
+        let depth_on = c.depth_weight > 0.0 && run.guide.is_some();
+        if (self.uses_normal_prior() || depth_on) && (rp == 0 || !size.is_multiple_of(rp)) {
+            bail!("the input's {size}x{size} is not a multiple of the front maps' {rp}x{rp} (normal_prior_resolution)");
         }
         let drawn_at_rp = crate::data::reduce_l8(mask, size, rp, false);
         let normal_prior = match prior.filter(|_| self.uses_normal_prior()) {
@@ -317,18 +319,14 @@ impl Refiner {
                 }
                 let cams = six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, rv as u32, rv as u32)[1..].to_vec();
                 let guide = Renderer::new(gp.len(), gf.to_vec(), &cams, &cams[0], soft, ad)?;
-                let host: Vec<f32> = gp.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-                let hard: Vec<f32> = guide.hard_silhouettes(&host, 1)?.iter().map(|&h| h as u8 as f32).collect();
+                let hard: Vec<f32> = guide.hard_silhouettes(&xyz(gp), 1)?.iter().map(|&h| h as u8 as f32).collect();
                 let target = Tensor::from_data(TensorData::new(hard, [1, cams.len(), rv, rv]), ad);
                 Some((Renderer::new(nv, template.faces.clone(), &cams, &cams[0], soft, ad)?, target))
             }
             None => None,
         };
-        let depth_guide = match run.guide.filter(|_| c.depth_weight > 0.0) {
+        let depth_guide = match run.guide.filter(|_| depth_on) {
             Some((gp, gf)) => {
-                if rp == 0 || !size.is_multiple_of(rp) {
-                    bail!("the input's {size}x{size} is not a multiple of the depth term's {rp}x{rp}");
-                }
                 let front = front_camera(rp);
                 let g = Renderer::new(gp.len(), gf.to_vec(), &[front.clone()], &front, soft, ad)?
                     .front(positions_tensor(gp, ad))?;
@@ -425,8 +423,12 @@ fn front_camera(r: usize) -> rdsr_formats::Camera {
     six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, r as u32, r as u32)[0].clone()
 }
 
+/// Host vertex positions as f32 `x, y, z` runs (the renderers' layout).
+fn xyz(positions: &[DVec3]) -> Vec<f32> {
+    positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect()
+}
+
 /// A tensor of host vertex positions `[1, V, 3]` (f32).
 pub fn positions_tensor(positions: &[DVec3], device: &Device) -> Tensor<3> {
-    let xyz: Vec<f32> = positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-    Tensor::from_data(TensorData::new(xyz, [1, positions.len(), 3]), device)
+    Tensor::from_data(TensorData::new(xyz(positions), [1, positions.len(), 3]), device)
 }

@@ -74,8 +74,7 @@ impl Parallel {
         if self.rank >= self.nodes {
             bail!("--node-rank {} is not below --nodes {}", self.rank, self.nodes);
         }
-        if self.nodes > 1 && (self.orchestrator.is_none() || self.node_address.is_none() || self.data_port.is_none())
-        {
+        if self.nodes > 1 && (self.orchestrator.is_none() || self.node_address.is_none() || self.data_port.is_none()) {
             bail!("--nodes {} needs --orchestrator, --node-address and --data-port", self.nodes);
         }
         if batch_size % self.replicas() != 0 {
@@ -117,7 +116,10 @@ pub struct Replicas {
 /// Keeps burn-communication's per-connection INFO lines off the terminal
 /// (it installs its own logger only when there is none).
 fn warnings_only() {
-    let _ = tracing_subscriber::fmt().with_max_level(tracing_subscriber::filter::LevelFilter::WARN).with_writer(std::io::stderr).try_init();
+    let _ = tracing_subscriber::fmt()
+        .with_max_level(tracing_subscriber::filter::LevelFilter::WARN)
+        .with_writer(std::io::stderr)
+        .try_init();
 }
 
 impl Replicas {
@@ -135,18 +137,13 @@ impl Replicas {
     /// The averaged gradients of `model` over the replicas' shares of
     /// `batch`, and the batch's loss terms (combined over every replica
     /// of every node).
-    pub fn gradients<T>(
+    pub fn gradients<T: Task>(
         &self,
         task: &T,
         frozen: &T::Frozen,
         model: &T::Model,
         batch: &HostBatch,
-    ) -> Result<(GradientsParams, Terms)>
-    where
-        T: Task + Sync,
-        T::Frozen: Sync,
-        T::Model: Sync,
-    {
+    ) -> Result<(GradientsParams, Terms)> {
         let p = &self.parallel;
         let shares = batch.split(p.replicas());
         let first = p.rank as usize * p.devices;

@@ -9,7 +9,7 @@
 
 use crate::template::{Template, TemplateTensors};
 use anyhow::{anyhow, bail, Result};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use serde::Serialize;
 use std::path::Path;
 
@@ -58,8 +58,7 @@ pub fn terms_of_file(path: &Path, level: u32, radius: f64) -> Result<TermsReport
     }
     let device = Device::flex();
     let topo = t.topology(&device);
-    let flat: Vec<f32> = mesh.positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
-    let v = Tensor::<3>::from_data(TensorData::new(flat, [1, t.vertex_count(), 3]), &device);
+    let v = crate::refine::positions_tensor(&mesh.positions, &device);
     let val = |x: Tensor<1>| x.into_scalar::<f32>() as f64;
     Ok(TermsReport {
         vertices: t.vertex_count(),
