@@ -3,8 +3,10 @@
 # the Princeton four-legs shards (PSB 381-400, dealt 16/2/2 by the prep
 # stage), SR-Net (configs/sr-fourleg.toml) and the mesh generator
 # (configs/sd-fourleg.toml, variant `full`) trained for a fixed number of
-# steps, then `rdsr-eval` of the sphere, the inflation, the inflation
-# refined, the learned model and the learned model refined on the 216 test
+# steps and fine-tuned (`--init`) with the true depth as a target
+# (configs/sd-fourleg-depth.toml, FT_STEPS steps; 0 leaves it out), then
+# `rdsr-eval` of the sphere, the inflation, the inflation refined, both
+# stages of the learned model alone and refined on the 216 test
 # samples -> tests/bench/results/fourleg.md, the refinement steps curve ->
 # tests/bench/results/refine.md (and the eval folders with galleries under
 # $WORK/eval), and the model shipped as models/fourleg-cpu (its README.md,
@@ -16,13 +18,14 @@
 #
 #   tests/bench/fourleg.sh [PSB_ZIP]
 #
-# SR_STEPS, SD_STEPS, VARIANT, ABLATION_STEPS, WORK, RESULT, REFINE_RESULT and SHIP override the defaults.
+# SR_STEPS, SD_STEPS, FT_STEPS, VARIANT, ABLATION_STEPS, WORK, RESULT, REFINE_RESULT and SHIP override the defaults.
 # In RESULT and REFINE_RESULT, the text from a line starting
 # "<!-- kept by fourleg.sh:" on is written by hand and kept.
 set -euo pipefail
 ZIP=${1:-../shared/data/MeshsegBenchmark-1.0.zip}
 SR_STEPS=${SR_STEPS:-2000}
 SD_STEPS=${SD_STEPS:-3000}
+FT_STEPS=${FT_STEPS:-400}
 VARIANT=${VARIANT:-full}
 ABLATION_STEPS=${ABLATION_STEPS:-800}
 WORK=${WORK:-/tmp/fourleg}
@@ -45,6 +48,14 @@ trained "$WORK/runs/sr" "$SR_STEPS" || $BIN/rdsr-train sr --config configs/sr-fo
 t2=$(date +%s)
 trained "$WORK/runs/sd-$VARIANT" "$SD_STEPS" || $BIN/rdsr-train sd --config configs/sd-fourleg.toml --shards "$SHARDS" --sr "$WORK/runs/sr" \
   --out "$WORK/runs/sd-$VARIANT" --variant "$VARIANT" --steps "$SD_STEPS" --resume --quiet
+t2b=$(date +%s)
+# The second stage: the first's weights, fine-tuned with the true depth map.
+MODEL="$WORK/runs/sd-$VARIANT"
+if [ "$FT_STEPS" != 0 ]; then
+  MODEL="$WORK/runs/sd-$VARIANT-depth"
+  trained "$MODEL" "$FT_STEPS" || $BIN/rdsr-train sd --config configs/sd-fourleg-depth.toml --shards "$SHARDS" --sr "$WORK/runs/sr" \
+    --init "$WORK/runs/sd-$VARIANT" --out "$MODEL" --variant "$VARIANT" --steps "$FT_STEPS" --resume --quiet
+fi
 t3=$(date +%s)
 # The five methods on the 216 test samples: the baselines, the inflation
 # refined through the front view with this SR-Net, and the learned model
@@ -52,21 +63,26 @@ t3=$(date +%s)
 ev sphere --method sphere
 ev inflate --method inflate
 ev inflate-refine --method inflate --refine 50 --sr "$WORK/runs/sr"
-ev sdnet --method sdnet --model "$WORK/runs/sd-$VARIANT" --refine 0
-ev sdnet-refine --method sdnet --model "$WORK/runs/sd-$VARIANT"
+ev sdnet --method sdnet --model "$MODEL" --refine 0
+ev sdnet-refine --method sdnet --model "$MODEL"
+if [ "$FT_STEPS" != 0 ]; then
+  ev sdnet-first-stage --method sdnet --model "$WORK/runs/sd-$VARIANT" --refine 0
+  ev sdnet-first-stage-refine --method sdnet --model "$WORK/runs/sd-$VARIANT"
+fi
 t4=$(date +%s)
 # The refinement steps curve on every 4th test sample (54).
 for n in 0 25 50 80 100 200; do
   c="$WORK/eval/refine-curve/$n"
   if [ ! -s "$c/samples.csv" ]; then
     s0=$(date +%s.%N)
-    ev "refine-curve/$n" --method sdnet --model "$WORK/runs/sd-$VARIANT" --refine $n --every 4 --threads 2
+    ev "refine-curve/$n" --method sdnet --model "$MODEL" --refine $n --every 4 --threads 2
     awk -v a="$s0" -v b="$(date +%s.%N)" 'BEGIN { print b - a }' > "$c/wall_seconds"
   fi
 done
 t5=$(date +%s)
 # The shipped model: the mesh generator's newest checkpoint (weights and
-# state, no optimiser) with its config, run record, curves and its SR-Net.
+# state, no optimiser) with its config, run record, curves and its SR-Net;
+# after a second stage, the first's record (no weights) in first-stage/.
 if [ -n "$SHIP" ]; then
   ship() { # ship <run> <dest>
     local step; step=$(cat "$1/checkpoints/latest")
@@ -76,8 +92,12 @@ if [ -n "$SHIP" ]; then
     echo "$step" > "$2/checkpoints/latest"
   }
   rm -rf "$SHIP.tmp"
-  ship "$WORK/runs/sd-$VARIANT" "$SHIP.tmp"
+  ship "$MODEL" "$SHIP.tmp"
   ship "$WORK/runs/sr" "$SHIP.tmp/sr"
+  if [ "$MODEL" != "$WORK/runs/sd-$VARIANT" ]; then
+    mkdir -p "$SHIP.tmp/first-stage"
+    cp "$WORK/runs/sd-$VARIANT"/{config.toml,run.json,metrics.csv,loss.png} "$SHIP.tmp/first-stage/"
+  fi
   if [ -f "$SHIP/README.md" ]; then cp "$SHIP/README.md" "$SHIP.tmp/"; fi
   rm -rf "$SHIP"; mv "$SHIP.tmp" "$SHIP"
 fi
@@ -85,7 +105,7 @@ if [ "$ABLATION_STEPS" != 0 ]; then
   WORK="$WORK" SKIP_DATA=1 SR_STEPS="$SR_STEPS" tests/bench/sd_ablation.sh "$ZIP" "$ABLATION_STEPS"
 fi
 t6=$(date +%s)
-python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t3 - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" "$((t6 - t5))" "$ABLATION_STEPS" "$RESULT" > "$RESULT.tmp" <<'PY'
+python3 - "$WORK" "$VARIANT" "$SR_STEPS" "$SD_STEPS" "$((t1 - t0))" "$((t2 - t1))" "$((t2b - t2))" "$((t4 - t3))" "$((t5 - t4))" "$REFINE_RESULT" "$((t6 - t5))" "$ABLATION_STEPS" "$RESULT" "$FT_STEPS" "$((t3 - t2b))" > "$RESULT.tmp" <<'PY'
 import datetime, json, os, sys
 sys.path.insert(0, "tests/bench")
 from benchlib import METRICS_HEAD, cpu_model, eval_rows, metrics_cells
@@ -93,6 +113,7 @@ work, variant = sys.argv[1], sys.argv[2]
 sr_steps, sd_steps, t_data, t_sr, t_sd, t_eval, t_curve = map(int, sys.argv[3:10])
 refine_result = sys.argv[10]
 t_ablation, ablation_steps = int(sys.argv[11]), int(sys.argv[12])
+ft_steps, t_ft = int(sys.argv[14]), int(sys.argv[15])
 # A training this invocation skipped (finished earlier) took 0 s here: its
 # time is then the one its run folder records (summary.json, all resumptions).
 def took(seconds, run=None):
@@ -114,11 +135,16 @@ print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `t
 print("Princeton four-legs (PSB 381-400, 16/2/2 objects, 108 samples each); `rdsr-eval` on the 216 test samples")
 print("(2000 points a surface; the mask and six-view IoUs from the hard silhouettes of the meshes).")
 print(f"SR-Net: `configs/sr-fourleg.toml`, {sr_steps} steps; mesh generator: `configs/sd-fourleg.toml`, variant `{variant}`,")
-print(f"{sd_steps} steps. Wall clock: data {t_data / 60:.1f} min, SR-Net {took(t_sr, 'sr')}, mesh generator {took(t_sd, f'sd-{variant}')}")
+stage2 = f", then {ft_steps} steps of `configs/sd-fourleg-depth.toml` from its weights (`--init`)" if ft_steps else ""
+print(f"{sd_steps} steps{stage2}. Wall clock: data {t_data / 60:.1f} min, SR-Net {took(t_sr, 'sr')}, mesh generator {took(t_sd, f'sd-{variant}')}")
+if ft_steps:
+    print(f"and its second stage {took(t_ft, f'sd-{variant}-depth')}")
 print(f"(training budget: 120 min), evaluation {t_eval / 60:.1f} min, refinement curve {t_curve / 60:.1f} min,")
 print(f"ablation ({ablation_steps} steps a variant, `ablation.md`) {took(t_ablation) if ablation_steps else 'skipped'}.\n")
 print(HEAD)
 names = [("sphere", "sphere"), ("inflate", "inflate"), ("inflate + refine 50 (this SR-Net)", "inflate-refine"),
+         ("sdnet, first stage only (`--refine 0`)", "sdnet-first-stage"),
+         ("sdnet, first stage only + refine", "sdnet-first-stage-refine"),
          ("sdnet (`--refine 0`)", "sdnet"), ("sdnet + refine (default, 80 steps from the inflation, the network as the guide)", "sdnet-refine")]
 for name, folder in names:
     rs = rows(folder)
@@ -139,7 +165,7 @@ refine_kept = kept(refine_result)
 with open(refine_result, "w") as f:
     print("# Test-time refinement: the metrics against the number of steps\n", file=f)
     print(f"Measured {datetime.date.today()} on {os.cpu_count()} cores ({cpu}) by `tests/bench/fourleg.sh`: the four-legs model", file=f)
-    print(f"(`configs/sd-fourleg.toml`, {sd_steps} steps) on every 4th four-legs test sample (54), `rdsr-eval --refine N`", file=f)
+    print(f"(`configs/sd-fourleg.toml`, {sd_steps} steps{stage2}) on every 4th four-legs test sample (54), `rdsr-eval --refine N`", file=f)
     print("(2 threads). Seconds are per sample, the whole evaluation included (reconstruction, refinement, metrics).\n", file=f)
     print(HEAD.replace("| method |", "| steps |").replace("six-view IoU |\n", "six-view IoU | s/sample |\n") + "---:|", file=f)
     for n in [0, 25, 50, 80, 100, 200]:

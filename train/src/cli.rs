@@ -194,6 +194,12 @@ pub struct RunArgs {
     /// No progress bar and no per-epoch lines.
     #[arg(long)]
     pub quiet: bool,
+    /// Start a new run from the weights of this run folder's newest
+    /// checkpoint (fine-tuning: same [model] config, a fresh optimiser and
+    /// learning-rate schedule; recorded in run.json). With --resume, a run
+    /// that already has a checkpoint continues from it instead.
+    #[arg(long)]
+    pub init: Option<std::path::PathBuf>,
     /// Data-parallel replicas in this process, each with its share of
     /// train.batch_size (gradients averaged by burn-collective).
     #[arg(long, default_value_t = 1)]
@@ -235,6 +241,7 @@ impl RunArgs {
             backend: self.backend,
             stop_after: self.stop_after,
             progress: !self.quiet,
+            init: self.init.clone(),
             parallel: crate::engine::parallel::Parallel {
                 devices: self.devices,
                 nodes: self.nodes,

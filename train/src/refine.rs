@@ -32,7 +32,7 @@
 use crate::engine::{points, to_host};
 use crate::fit::Offsets;
 use crate::losses::regular::{edge_length2, laplacian_l1, normal_consistency};
-use crate::losses::sd::{inner_mask, mask_tensor, masked_l1, masked_l1_image_mean, weighted_iou_loss};
+use crate::losses::sd::{inner_mask, mask_tensor, masked_l1, masked_l1_image_mean, relative_depth_l1, weighted_iou_loss};
 use crate::losses::sr::channel;
 use crate::nets::unet::{SrNet, SKETCH};
 use crate::render::{vertex_normals, Renderer};
@@ -376,7 +376,7 @@ impl Refiner {
             }
             if let (Some((target, both)), Some(f)) = (&depth_guide, &fp) {
                 let m = mask_tensor(both.iter().zip(&own_mask).map(|(a, b)| a * b).collect(), 1, rp, ad);
-                let term = masked_l1(centred(f.depth.clone(), &m), centred(target.clone(), &m), m);
+                let term = relative_depth_l1(f.depth.clone(), target.clone(), m);
                 loss = loss + term.mul_scalar(c.depth_weight);
             }
             if let Some((own, target)) = &unseen {
@@ -408,14 +408,6 @@ impl Refiner {
         let normals = vertex_normals(verts.clone(), &topo.corners);
         Ok(Refined { positions: points(&to_host(verts)?), normals: points(&to_host(normals)?), losses })
     }
-}
-
-/// A map less its mean over `mask`, zero outside it (depth maps compared
-/// up to a shift along the view, as the depth map error does).
-fn centred(map: Tensor<4>, mask: &Tensor<4>) -> Tensor<4> {
-    let n = mask.clone().sum().add_scalar(1e-6);
-    let mean = (map.clone() * mask.clone()).sum() / n;
-    (map - mean.reshape([1, 1, 1, 1])) * mask.clone()
 }
 
 /// The training data's front camera (the first of the six) at `r x r` pixels.

@@ -37,6 +37,9 @@ pub struct RunOptions {
     pub categories: Vec<String>,
     /// Data-parallel replicas and nodes (`--devices`, `--nodes`).
     pub parallel: Parallel,
+    /// Start a new run from the weights of this run's newest checkpoint
+    /// (`--init`: fine-tuning), with a fresh optimiser and schedule.
+    pub init: Option<PathBuf>,
 }
 
 impl RunOptions {
@@ -53,6 +56,7 @@ impl RunOptions {
             progress: false,
             categories: Vec::new(),
             parallel: Parallel::default(),
+            init: None,
         }
     }
 }
@@ -81,7 +85,21 @@ pub struct RunInfo {
     /// The replicas and nodes of the newest session (any count trains the same run).
     #[serde(default)]
     pub parallel: Parallel,
+    /// The run whose weights this one started from (`--init`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<InitRecord>,
     pub warnings: Vec<String>,
+}
+
+/// Where a fine-tuned run's first weights came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InitRecord {
+    /// The run folder, as given.
+    pub run: String,
+    /// The step of its checkpoint.
+    pub step: usize,
+    /// The sha256 of its `run.json` config.
+    pub config_sha256: String,
 }
 
 /// How a session ended.
@@ -283,6 +301,7 @@ impl<'a, T: Task> Session<'a, T> {
             provenance,
             backend: o.backend.name().into(),
             parallel: o.parallel.clone(),
+            init: None,
             warnings: warnings.clone(),
         };
         let info_path = o.out.join("run.json");
@@ -297,6 +316,7 @@ impl<'a, T: Task> Session<'a, T> {
                 )
                 .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
                 let relength = check_resumable(&old, &info, o)?;
+                info.init = old.init.clone();
                 model = checkpoint::load_model(&dir, model)?;
                 optim = checkpoint::load_optimizer(&dir, optim)?;
                 let state = checkpoint::load_state(&dir)?;
@@ -314,6 +334,12 @@ impl<'a, T: Task> Session<'a, T> {
             (resume, None) => {
                 if resume {
                     eprintln!("rdsr-train {name}: no checkpoint in {}: starting a new run", o.out.display());
+                }
+                if let Some(from) = &o.init {
+                    let (dir, record) = init_from(from, &info)?;
+                    model = checkpoint::load_model(&dir, model)?;
+                    eprintln!("rdsr-train {name}: starting from the weights of {} (step {})", from.display(), record.step);
+                    info.init = Some(record);
                 }
                 fresh_state(&task)
             }
@@ -532,6 +558,23 @@ impl<'a, T: Task> Session<'a, T> {
         write_json_atomic(&self.o.out.join("summary.json"), &summary)?;
         Ok(summary)
     }
+}
+
+/// The newest checkpoint of the run `from` that `--init` starts from, and
+/// its record; refuses a run of another task or another model config.
+fn init_from(from: &Path, new: &RunInfo) -> Result<(PathBuf, InitRecord)> {
+    let info_path = from.join("run.json");
+    let old: RunInfo = serde_json::from_slice(&std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?)
+        .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
+    if old.task != new.task {
+        bail!("--init {}: an `rdsr-train {}` run, not `{}`", from.display(), old.task, new.task);
+    }
+    if old.config.get("model") != new.config.get("model") {
+        bail!("--init {}: its [model] config differs from this run's (the weights would not fit)", from.display());
+    }
+    let dir = checkpoint::latest(from)?.ok_or_else(|| anyhow!("--init {}: no checkpoint in it", from.display()))?;
+    let step = checkpoint::load_state(&dir)?.step;
+    Ok((dir, InitRecord { run: from.display().to_string(), step, config_sha256: old.config_sha256 }))
 }
 
 /// The config without the run's length (`train.steps`, `train.epochs`):

@@ -91,6 +91,11 @@ pub struct SdLossConfig {
     /// Weight of the `nd` variant's map term.
     #[serde(default = "d_one")]
     pub maps_weight: f64,
+    /// Weight of the front depth's relative L1 against the true depth map
+    /// ([`relative_depth_l1`]: the evaluation's depth error as a loss), in
+    /// any variant; 0 (the paper's Eq. 6) leaves it out.
+    #[serde(default)]
+    pub relative_depth_weight: f64,
     /// torchvision `vgg16` weights of the perceptual term (see the SR config); empty = random.
     #[serde(default)]
     pub vgg_weights: String,
@@ -128,6 +133,7 @@ impl Default for SdLossConfig {
             edge_weight: d_edge(),
             normal_weight: d_normal(),
             maps_weight: d_one(),
+            relative_depth_weight: 0.0,
             vgg_weights: String::new(),
         }
     }
@@ -142,6 +148,7 @@ impl SdLossConfig {
             self.edge_weight,
             self.normal_weight,
             self.maps_weight,
+            self.relative_depth_weight,
         ];
         if w.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
             return Err("loss: weights must be finite and non-negative".into());
@@ -151,7 +158,7 @@ impl SdLossConfig {
 }
 
 /// The names of the loss terms, in `metrics.csv` order (`loss` = Eq. 6 of the variant).
-pub const TERMS: [&str; 10] = [
+pub const TERMS: [&str; 11] = [
     "loss",
     "iou",
     "conf_l2",
@@ -162,6 +169,7 @@ pub const TERMS: [&str; 10] = [
     "laplacian",
     "edge",
     "normal_consistency",
+    "relative_depth",
 ];
 
 /// What the loss sees of a prediction.
@@ -172,7 +180,8 @@ pub struct Predicted {
     pub confidence: Option<Tensor<4>>,
     /// SR-Net's sketch of the predicted normal map `[B, 1, r, r]` (variants with SR-Net).
     pub sketch: Option<Tensor<4>>,
-    /// Front normal map `[B, 3, r, r]`, depth and mask `[B, 1, r, r]` (the `nd` variant).
+    /// Front normal map `[B, 3, r, r]`, depth and mask `[B, 1, r, r]` (the
+    /// `nd` variant, and the relative depth term).
     pub maps: Option<(Tensor<4>, Tensor<4>, Tensor<4>)>,
     /// The final vertices `[B, V, 3]`.
     pub verts: Tensor<3>,
@@ -259,6 +268,20 @@ pub fn masked_l1(a: Tensor<4>, b: Tensor<4>, mask: Tensor<4>) -> Tensor<1> {
     ((a - b).abs() * mask).sum() / n
 }
 
+/// The depth maps `[B, 1, r, r]` compared up to a shift along the view, as
+/// the evaluation's depth error does: per sample, each map less its mean
+/// over `mask`, then the mean of `|a - b|` over `mask`; averaged over the batch.
+pub fn relative_depth_l1(a: Tensor<4>, b: Tensor<4>, mask: Tensor<4>) -> Tensor<1> {
+    let [bsz, c, h, w] = a.dims();
+    let flat = |t: Tensor<4>| t.reshape([bsz, c * h * w]);
+    let per = |t: Tensor<4>| flat(t).sum_dim(1);
+    let n = per(mask.clone()).add_scalar(1e-6);
+    let ma = per(a.clone() * mask.clone()) / n.clone();
+    let mb = per(b.clone() * mask.clone()) / n.clone();
+    let diff = flat(a - b) - (ma - mb);
+    ((diff.abs() * flat(mask)).sum_dim(1) / n).mean()
+}
+
 /// The loss of a prediction.
 pub fn sd_loss(
     p: &Predicted,
@@ -299,6 +322,10 @@ pub fn sd_loss(
         let both = m * mask.clone();
         let dm = ((depth.clone() - t.depth.clone()).powi_scalar(2) * both.clone()).sum() / both.sum().add_scalar(1e-6);
         add(6, nm + dm, cfg.maps_weight, &mut terms);
+    }
+    if let (true, Some((_, depth, mask))) = (cfg.relative_depth_weight > 0.0, &p.maps) {
+        let both = t.mask.clone() * mask.clone().detach();
+        add(10, relative_depth_l1(depth.clone(), t.depth.clone(), both), cfg.relative_depth_weight, &mut terms);
     }
     add(7, laplacian_l1(topo, p.verts.clone()), cfg.laplacian_weight, &mut terms);
     add(8, edge_length2(topo, p.verts.clone()), cfg.edge_weight, &mut terms);
@@ -429,6 +456,21 @@ mod tests {
             + 0.3 * val(l.terms[9].clone().unwrap());
         assert!((val(l.total) - (maps + reg)).abs() < 1e-5);
         assert!(l.terms[2].is_none() && l.terms[4].is_none(), "no confidence or sketch terms in nd");
+        assert!(l.terms[10].is_none(), "the relative depth term is off by default");
+        // With its weight, the relative depth joins any variant: where both masks are (1 pixel) it is 0.
+        let cfg = SdLossConfig { variant: Variant::Baseline, relative_depth_weight: 2.0, ..SdLossConfig::default() };
+        let l = sd_loss(&p, &tg, &topo, None, &cfg);
+        assert!(val(l.terms[10].clone().unwrap()).abs() < 1e-6 && l.terms[6].is_none());
+    }
+
+    #[test]
+    fn relative_depth_by_hand() {
+        // Two samples of 1x3. The first is the truth shifted by 0.7 along the view: no error.
+        // The second, over its mask (1, 1, 0): a - mean (-0.1, 0.1), b - mean (-0.5, 0.5): |0.4| + |0.4| over 2.
+        let a = t4(vec![1.7, 2.7, 3.7, 0.2, 0.4, 9.0], [2, 1, 1, 3]);
+        let b = t4(vec![1.0, 2.0, 3.0, 0.0, 1.0, 0.0], [2, 1, 1, 3]);
+        let m = t4(vec![1.0, 1.0, 1.0, 1.0, 1.0, 0.0], [2, 1, 1, 3]);
+        assert!((val(relative_depth_l1(a, b, m)) - (0.0 + 0.4) / 2.0).abs() < 1e-5);
     }
 
     #[test]
