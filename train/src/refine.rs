@@ -32,7 +32,9 @@
 use crate::engine::{points, to_host};
 use crate::fit::Offsets;
 use crate::losses::regular::{edge_length2, laplacian_l1, normal_consistency};
-use crate::losses::sd::{inner_mask, mask_tensor, masked_l1, masked_l1_image_mean, relative_depth_l1, weighted_iou_loss};
+use crate::losses::sd::{
+    inner_mask, mask_tensor, masked_l1, masked_l1_image_mean, relative_depth_l1, weighted_iou_loss,
+};
 use crate::losses::sr::channel;
 use crate::nets::unet::{SrNet, SKETCH};
 use crate::render::{vertex_normals, Renderer};

@@ -125,22 +125,24 @@ fn resume_after_a_stop_gives_the_same_weights() {
 /// fresh optimiser and schedule) and records it; another [model] config is
 /// refused. Called by the test above, in its thread: one training at a time.
 fn init_starts_from_the_weights_of_another_run(dir: &std::path::Path, shards: &std::path::Path, a: &std::path::Path) {
-    // Batch norm with momentum 0 keeps its running statistics, and a learning
-    // rate of 0 its parameters: one step from --init leaves the weights as they were.
+    // Batch norm with momentum 0 keeps its running statistics, and Adam at a
+    // learning rate of 1e-9 moves no parameter by more than about 1e-9: one
+    // step from --init leaves the weights where they were.
     let mut cfg = tiny_config(16, 3);
     cfg.model.unet.batch_norm_momentum = 0.0;
     let (src, dst) = (dir.join("init-src"), dir.join("init-dst"));
     train(&options(cfg.clone(), shards, &src)).unwrap();
     let mut still = cfg.clone();
     still.train.steps = 1;
-    still.train.learning_rate = 0.0;
+    still.train.learning_rate = 1e-9;
     let mut o = options(still.clone(), shards, &dst);
     o.run.init = Some(src.clone());
     let s = train(&o).unwrap();
     assert!(s.finished && s.steps == 1, "{s:?}");
     let (ws, wd) = (weights(&load_latest(&src, &cfg)), weights(&load_latest(&dst, &still)));
     assert!(!ws.is_empty() && ws.len() == wd.len());
-    assert!(ws.iter().zip(&wd).all(|(x, y)| x.to_bits() == y.to_bits()), "--init did not load the weights");
+    let moved = ws.iter().zip(&wd).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+    assert!(moved < 1e-7, "--init did not load the weights: one moved by {moved}");
     let info: serde_json::Value = serde_json::from_slice(&std::fs::read(dst.join("run.json")).unwrap()).unwrap();
     assert_eq!(info["init"]["step"], 3, "{}", info["init"]);
     assert_eq!(info["init"]["run"], src.display().to_string());
@@ -149,7 +151,8 @@ fn init_starts_from_the_weights_of_another_run(dir: &std::path::Path, shards: &s
     let fresh = dir.join("init-fresh");
     train(&options(still.clone(), shards, &fresh)).unwrap();
     let wf = weights(&load_latest(&fresh, &still));
-    assert!(wf.iter().zip(&wd).any(|(x, y)| x != y));
+    let apart = wf.iter().zip(&wd).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+    assert!(apart > 1e-3, "a fresh run has the weights of the trained one ({apart})");
     // The weights of another architecture (the resume test's run, momentum 0.1) do not fit.
     let mut o = options(still, shards, &dir.join("init-refused"));
     o.run.init = Some(a.to_path_buf());

@@ -161,6 +161,30 @@ fn every_variant_has_its_terms() {
 }
 
 #[test]
+fn the_relative_depth_term_joins_any_variant_and_reaches_sd_net() {
+    let dir = tempfile::tempdir().unwrap();
+    let (shards, sr) = setup(dir.path());
+    let mut cfg = small_config();
+    cfg.loss.variant = Variant::Baseline;
+    cfg.loss.relative_depth_weight = 3.0;
+    let hb = first_batch(&shards, &cfg);
+    let ad = Device::flex().autodiff();
+    let task = SdTask::new(cfg, Some(sr), dir.path().into());
+    let init = task.init(&ad).unwrap();
+    let loss = task.loss(&init.model, &init.frozen, &hb).unwrap();
+    let names = rdsr_train::losses::sd::TERMS;
+    let have: Vec<&str> = names.iter().zip(&loss.terms).filter(|(_, t)| t.is_some()).map(|(n, _)| *n).collect();
+    assert_eq!(have, ["loss", "iou", "laplacian", "edge", "normal_consistency", "relative_depth"]);
+    let val = |i: usize| loss.terms[i].clone().unwrap().into_scalar::<f32>() as f64;
+    assert!(val(10) > 0.0, "the template's depth is not the truth's");
+    let sum = val(1) + 5.0 * val(7) + 0.2 * val(8) + 0.3 * val(9) + 3.0 * val(10);
+    let total = loss.total.clone().into_scalar::<f32>() as f64;
+    assert!((sum - total).abs() < 1e-4 * total.max(1.0), "{sum} vs {total}");
+    let g = loss.terms[10].clone().unwrap().backward();
+    assert!(grads_of(&init.model.sd, &g).iter().any(|(_, v)| v.is_some_and(|v| v > 0.0)), "no gradient to SD-Net");
+}
+
+#[test]
 fn sr_net_of_another_resolution_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let shards = synthetic_shards(dir.path(), &[("cat-a", "train", 2)], 128, true);

@@ -5,12 +5,12 @@
 
 use super::checkpoint::{self, TrainState};
 use super::config::TrainConfig;
+use super::parallel::{Parallel, Replicas};
 use super::report::{EpochRow, History, StepRow};
 use super::{Init, Metrics, Task};
 use crate::backend::Backend;
 use crate::data::{Batches, EpochStream, Split, StreamOptions};
 use anyhow::{anyhow, bail, Context, Result};
-use super::parallel::{Parallel, Replicas};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};
@@ -275,7 +275,8 @@ impl<'a, T: Task> Session<'a, T> {
         warnings.extend(init_warnings);
         let tc = task.train_config().clone();
         o.parallel.check(tc.batch_size)?;
-        let replicas = if o.parallel.is_parallel() { Some(Replicas::start(&o.parallel, device.clone())?) } else { None };
+        let replicas =
+            if o.parallel.is_parallel() { Some(Replicas::start(&o.parallel, device.clone())?) } else { None };
         let mut optim = AdamConfig::new()
             .with_beta_1(tc.adam_beta1)
             .with_beta_2(tc.adam_beta2)
@@ -338,7 +339,11 @@ impl<'a, T: Task> Session<'a, T> {
                 if let Some(from) = &o.init {
                     let (dir, record) = init_from(from, &info)?;
                     model = checkpoint::load_model(&dir, model)?;
-                    eprintln!("rdsr-train {name}: starting from the weights of {} (step {})", from.display(), record.step);
+                    eprintln!(
+                        "rdsr-train {name}: starting from the weights of {} (step {})",
+                        from.display(),
+                        record.step
+                    );
                     info.init = Some(record);
                 }
                 fresh_state(&task)
@@ -564,8 +569,9 @@ impl<'a, T: Task> Session<'a, T> {
 /// its record; refuses a run of another task or another model config.
 fn init_from(from: &Path, new: &RunInfo) -> Result<(PathBuf, InitRecord)> {
     let info_path = from.join("run.json");
-    let old: RunInfo = serde_json::from_slice(&std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?)
-        .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
+    let old: RunInfo =
+        serde_json::from_slice(&std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?)
+            .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
     if old.task != new.task {
         bail!("--init {}: an `rdsr-train {}` run, not `{}`", from.display(), old.task, new.task);
     }

@@ -16,6 +16,7 @@ use crate::data::{Batches, EpochStream, HostBatch, Split};
 
 use crate::engine::run::{self, validation_options, RunOptions, RunSummary};
 use crate::engine::{checkpoint, materialize, points, scalar, to_host, Init, Metrics, Task, Terms};
+use crate::location::{level_meshes, Location};
 use crate::losses::sd::{masked_l1, sd_loss, Predicted, Targets, TERMS};
 use crate::losses::sr::channel;
 use crate::nets::resnet::ResNet;
@@ -28,7 +29,6 @@ use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 use rdsr_formats::measure::mask_extent::{mask_extent, median};
 use rdsr_formats::measure::metrics::{compare_meshes, depth_error, mask_iou, CompareConfig, DepthMap};
-use crate::location::{level_meshes, Location};
 use rdsr_formats::measure::truth::{ground_truth, LevelMeshes};
 use rdsr_formats::Mesh;
 use serde::{Deserialize, Serialize};
@@ -98,8 +98,7 @@ impl SdTask {
         let p = ctx.predict(model, tb.sketch.clone(), tb.mask.clone());
         let v = self.config.loss.variant;
         let silhouettes = ctx.renderer.silhouettes(p.verts.clone())?;
-        let need_front =
-            want_front || v.uses_srnet() || v.uses_maps() || self.config.loss.relative_depth_weight > 0.0;
+        let need_front = want_front || v.uses_srnet() || v.uses_maps() || self.config.loss.relative_depth_weight > 0.0;
         let front = if need_front { Some(ctx.renderer.front(p.verts.clone())?) } else { None };
         let sketch = match (&front, &frozen.sr) {
             (Some(f), Some(sr)) => Some(channel(&sr.forward(f.normal.clone()), SKETCH)),
