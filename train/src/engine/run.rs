@@ -91,6 +91,15 @@ pub struct RunInfo {
     pub warnings: Vec<String>,
 }
 
+impl RunInfo {
+    /// The `run.json` of the run folder `run`.
+    pub fn read(run: &Path) -> Result<Self> {
+        let path = run.join("run.json");
+        let bytes = std::fs::read(&path).with_context(|| format!("{}", path.display()))?;
+        serde_json::from_slice(&bytes).with_context(|| format!("{}: not a run.json of this version", path.display()))
+    }
+}
+
 /// Where a fine-tuned run's first weights came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InitRecord {
@@ -312,10 +321,7 @@ impl<'a, T: Task> Session<'a, T> {
                 o.out.display()
             ),
             (true, Some(dir)) => {
-                let old: RunInfo = serde_json::from_slice(
-                    &std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?,
-                )
-                .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
+                let old = RunInfo::read(&o.out)?;
                 let relength = check_resumable(&old, &info, o)?;
                 info.init = old.init.clone();
                 model = checkpoint::load_model(&dir, model)?;
@@ -568,10 +574,7 @@ impl<'a, T: Task> Session<'a, T> {
 /// The newest checkpoint of the run `from` that `--init` starts from, and
 /// its record; refuses a run of another task or another model config.
 fn init_from(from: &Path, new: &RunInfo) -> Result<(PathBuf, InitRecord)> {
-    let info_path = from.join("run.json");
-    let old: RunInfo =
-        serde_json::from_slice(&std::fs::read(&info_path).with_context(|| format!("{}", info_path.display()))?)
-            .with_context(|| format!("{}: not a run.json of this version", info_path.display()))?;
+    let old = RunInfo::read(from)?;
     if old.task != new.task {
         bail!("--init {}: an `rdsr-train {}` run, not `{}`", from.display(), old.task, new.task);
     }

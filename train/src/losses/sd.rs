@@ -140,6 +140,12 @@ impl Default for SdLossConfig {
 }
 
 impl SdLossConfig {
+    /// Whether a term reads the mesh's rendered front maps
+    /// ([`Predicted::maps`], SR-Net's sketch of its normals).
+    pub fn uses_front(&self) -> bool {
+        self.variant.uses_srnet() || self.variant.uses_maps() || self.relative_depth_weight > 0.0
+    }
+
     pub fn validate(&self) -> Result<(), String> {
         let w = [
             self.sketch_weight,

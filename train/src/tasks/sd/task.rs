@@ -96,10 +96,9 @@ impl SdTask {
         // Validation's sketch L1 is on the true inner mask alone.
         let true_inner = targets.inner.clone();
         let p = ctx.predict(model, tb.sketch.clone(), tb.mask.clone());
-        let v = self.config.loss.variant;
         let silhouettes = ctx.renderer.silhouettes(p.verts.clone())?;
-        let need_front = want_front || v.uses_srnet() || v.uses_maps() || self.config.loss.relative_depth_weight > 0.0;
-        let front = if need_front { Some(ctx.renderer.front(p.verts.clone())?) } else { None };
+        let front =
+            if want_front || self.config.loss.uses_front() { Some(ctx.renderer.front(p.verts.clone())?) } else { None };
         let sketch = match (&front, &frozen.sr) {
             (Some(f), Some(sr)) => Some(channel(&sr.forward(f.normal.clone()), SKETCH)),
             _ => None,
