@@ -252,8 +252,8 @@ bench-sd: train-bin $(VENV_BENCH)/.done
 # Random and mutated OFF/PLY/OBJ input for FUZZ_SECONDS (cargo-fuzz needs a
 # nightly toolchain; this runs on stable). A panic prints the seed to replay.
 fuzz:
-	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-formats --test fuzz_readers -- --ignored --nocapture
-	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-infer --test fuzz_images -- --ignored --nocapture
+	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-formats --test it fuzz_readers:: -- --ignored --nocapture
+	FUZZ_SECONDS=$(FUZZ_SECONDS) $(CARGO) test --release --locked -p rdsr-infer --test it fuzz_images:: -- --ignored --nocapture
 
 # Regenerate the built-in example meshes (they are committed).
 zoo:

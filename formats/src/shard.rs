@@ -114,7 +114,8 @@ fn split_name(name: &str) -> Option<(&str, &str)> {
 /// Reads every sample of a shard file. Members of one sample must be
 /// consecutive; a truncated tar or member is an error naming the sample.
 pub fn read_shard(path: &Path) -> Result<Vec<RawSample>, ShardError> {
-    let file = std::fs::File::open(path).map_err(|e| ShardError { shard: path.into(), key: None, what: e.to_string() })?;
+    let file =
+        std::fs::File::open(path).map_err(|e| ShardError { shard: path.into(), key: None, what: e.to_string() })?;
     read_shard_from(std::io::BufReader::with_capacity(1 << 16, file), path)
 }
 

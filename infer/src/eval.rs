@@ -37,9 +37,9 @@ use rdsr_formats::measure::metrics::{compare_meshes, depth_error, mask_iou, Comp
 pub use rdsr_formats::measure::truth::{ground_truth, load_level_meshes, LevelMeshes};
 use rdsr_formats::meta::{Manifest, SampleMeta};
 use rdsr_formats::shard::{DecodedSample, RawSample};
+use rdsr_formats::Mesh;
 use rdsr_train::data::{open_shard, ShardInfo};
 use rdsr_train::location::{level_meshes, Location};
-use rdsr_formats::Mesh;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

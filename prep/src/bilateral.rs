@@ -139,8 +139,9 @@ fn edge_adjacent_pairs(mesh: &Mesh) -> Vec<(u32, u32)> {
     pairs
 }
 
-/// e^x for x <= 0, to about 1e-15 relative: x = k ln 2 + r, |r| <= ln2/2,
-/// e^r by its Taylor series to degree 12. Written out because the filter
+/// e^x for x <= 0, to about 1e-16 (1 + |x|) relative (the one-constant
+/// reduction x = k ln 2 + r, |r| <= ln2/2, loses about k ulp of r), e^r by
+/// its Taylor series to degree 12. Written out because the filter
 /// spends most of its time here and libm's `exp` is both slower and not
 /// guaranteed bit-identical across platforms; this is.
 #[inline]
@@ -376,12 +377,15 @@ mod tests {
 
     #[test]
     fn exp_matches_std() {
+        // The bound of the doc comment, with room for libm's own error (which
+        // differs by CPU and libm): measured 9.95e-15 at x = -91.2, where the
+        // bound is 3.7e-14; an absolute 1e-14 had 0.5% to spare.
         let mut worst = 0.0f64;
         for i in 0..100_000 {
             let x = -(i as f64) * 1e-3;
-            worst = worst.max((exp_neg(x) - x.exp()).abs() / x.exp());
+            worst = worst.max((exp_neg(x) - x.exp()).abs() / x.exp() / (4e-16 * (1.0 + x.abs())));
         }
-        assert!(worst < 1e-14, "{worst}");
+        assert!(worst < 1.0, "{worst} of the bound 4e-16 (1 + |x|)");
         assert_eq!(exp_neg(-1e9), exp_neg(-700.0));
     }
 

@@ -18,6 +18,33 @@ PSB_ZIP = SHARED / "data" / "MeshsegBenchmark-1.0.zip"
 PSB_SAMPLE = SHARED / "data" / "psb-sample"
 
 
+# RDSR_REQUIRE_ALL=1 (.ci/run sets it where ../shared exists): every skip,
+# whatever its reason (data, a library, the browser), is reported as a
+# failure, so that CI never passes a check it did not run.
+REQUIRE_ALL = os.environ.get("RDSR_REQUIRE_ALL") == "1"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if REQUIRE_ALL and report.skipped and not hasattr(report, "wasxfail"):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome = "failed"
+        report.longrepr = f"RDSR_REQUIRE_ALL=1, but this test would be skipped: {reason}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    """The same for a module skipped whole at import (pytest.skip(allow_module_level=True))."""
+    outcome = yield
+    report = outcome.get_result()
+    if REQUIRE_ALL and report.skipped:
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        report.outcome = "failed"
+        report.longrepr = f"RDSR_REQUIRE_ALL=1, but {collector.nodeid} would be skipped: {reason}"
+
+
 def need(path: Path):
     if not path.exists():
         pytest.skip(f"{path} not found (set RDSR_SHARED)")

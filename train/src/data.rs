@@ -18,11 +18,11 @@
 //! the shard and the sample; with `skip_corrupt` it is skipped and counted.
 
 use crate::engine::config::{DataConfig, MissingSketch};
+use crate::location::Location;
 use crossbeam_channel::{bounded, Receiver, Sender};
 use rdsr_formats::hash::{sha256_hex, Sha256Reader};
 use rdsr_formats::meta::{Manifest, SampleMeta};
 use rdsr_formats::rng::SplitMix64;
-use crate::location::Location;
 use rdsr_formats::shard::{read_shard_from, DecodedSample, RawSample, ShardError};
 use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
@@ -64,8 +64,8 @@ pub struct Split {
 
 impl Split {
     pub fn open(shards_dir: &Path, split: &str) -> Result<Self, ShardError> {
-        let root = Location::of_path(shards_dir)
-            .map_err(|what| ShardError { shard: shards_dir.into(), key: None, what })?;
+        let root =
+            Location::of_path(shards_dir).map_err(|what| ShardError { shard: shards_dir.into(), key: None, what })?;
         let mloc = root.join("manifest.json");
         let merr = |what: String| ShardError { shard: mloc.name(), key: None, what };
         let bytes = mloc.read_all().map_err(|e| {
@@ -80,10 +80,7 @@ impl Split {
         Ok(Self {
             name: split.to_string(),
             has_sketches: !selected.is_empty() && selected.iter().all(|s| s.has_sketches),
-            shards: selected
-                .into_iter()
-                .map(|s| ShardInfo::of(&root, s))
-                .collect(),
+            shards: selected.into_iter().map(|s| ShardInfo::of(&root, s)).collect(),
             manifest_sha256: sha256_hex(&bytes),
         })
     }
@@ -432,8 +429,11 @@ pub fn open_shard(info: &ShardInfo, verify: bool) -> Result<Vec<RawSample>, Shar
         }
         // A corrupt shard is reported by its hash, as the manifest is the reference.
         if samples.is_err() {
-            std::io::copy(&mut hashed, &mut std::io::sink())
-                .map_err(|e| ShardError { shard: info.path.clone(), key: None, what: e.to_string() })?;
+            std::io::copy(&mut hashed, &mut std::io::sink()).map_err(|e| ShardError {
+                shard: info.path.clone(),
+                key: None,
+                what: e.to_string(),
+            })?;
         }
         let got = hashed.hex();
         if got != info.sha256 {

@@ -327,7 +327,11 @@ impl PipeReader {
         }
         let text = String::from_utf8_lossy(&stderr);
         let tail: Vec<&str> = text.lines().rev().take(3).collect::<Vec<_>>().into_iter().rev().collect();
-        Err(format!("`{}` failed ({status}){}", self.command, if tail.is_empty() { String::new() } else { format!(": {}", tail.join(" / ")) }))
+        Err(format!(
+            "`{}` failed ({status}){}",
+            self.command,
+            if tail.is_empty() { String::new() } else { format!(": {}", tail.join(" / ")) }
+        ))
     }
 }
 

@@ -11,7 +11,7 @@
 //! of the threads that made them, so they come out as the mean of the
 //! replicas'. With a global batch of 2b the gradients of 2 replicas are the
 //! mean of the two halves' gradients, each with its own BatchNorm
-//! statistics: `train/tests/parallel.rs` checks exactly that.
+//! statistics: `train/tests/it/parallel.rs` checks exactly that.
 //!
 //! Why a second Burn: burn-collective's last release is 0.21 (Burn 0.22
 //! moved collectives into the backends, where only CUDA implements them;

@@ -88,31 +88,34 @@ mod tests {
         // Every vertex has 5 neighbours on a ring; their mean lies on the
         // axis at cos(atan(2)) = 1/sqrt(5) of the radius: |L v| = 1 - 1/sqrt(5) along the axis.
         let along = 1.0 - 1.0 / 5f64.sqrt();
+        // f32 sums of tens of terms against closed forms: a relative bound of
+        // about 80 ulp, whatever order the CPU's vector width sums them in.
+        let close = |got: f64, want: f64| (got - want).abs() <= 1e-5 * want.abs().max(0.1);
         let lap = topo.laplacian(v.clone()).into_data().try_to_vec::<f32>().unwrap();
         let l1_want: f64 =
             (0..12).map(|i| (0..3).map(|d| (t.positions[i][d] as f64 * along).abs()).sum::<f64>()).sum::<f64>() / 12.0;
         for i in 0..12 {
             for d in 0..3 {
-                assert!((lap[3 * i + d] as f64 - t.positions[i][d] as f64 * along).abs() < 1e-6);
+                assert!(close(lap[3 * i + d] as f64, t.positions[i][d] as f64 * along));
             }
         }
         let l1 = laplacian_l1(&topo, v.clone()).into_scalar::<f32>() as f64;
-        assert!((l1 - l1_want).abs() < 1e-6, "{l1} vs {l1_want}");
+        assert!(close(l1, l1_want), "{l1} vs {l1_want}");
         // Edge of the unit icosahedron: 4 / sqrt(10 + 2 sqrt 5).
         let edge = 4.0 / (10.0 + 2.0 * 5f64.sqrt()).sqrt();
         let e = edge_length2(&topo, v.clone()).into_scalar::<f32>() as f64;
-        assert!((e - edge * edge).abs() < 1e-6, "{e} vs {}", edge * edge);
+        assert!(close(e, edge * edge), "{e} vs {}", edge * edge);
         // Dihedral angle of the icosahedron: arccos(-sqrt(5)/3); the normals differ by pi minus it.
         let cos = 5f64.sqrt() / 3.0;
         let nc = normal_consistency(&topo, v.clone()).into_scalar::<f32>() as f64;
-        assert!((nc - (1.0 - cos)).abs() < 1e-6, "{nc} vs {}", 1.0 - cos);
+        assert!(close(nc, 1.0 - cos), "{nc} vs {}", 1.0 - cos);
         // Batch mean: a second, doubled copy has 2x the Laplacian, 4x the edges, the same normals.
         let two = Tensor::cat(vec![v.clone(), v.mul_scalar(2.0)], 0);
         let l2 = laplacian_l1(&topo, two.clone()).into_scalar::<f32>() as f64;
-        assert!((l2 - 1.5 * l1_want).abs() < 1e-5);
+        assert!(close(l2, 1.5 * l1_want));
         let e2 = edge_length2(&topo, two.clone()).into_scalar::<f32>() as f64;
-        assert!((e2 - 2.5 * edge * edge).abs() < 1e-5);
+        assert!(close(e2, 2.5 * edge * edge));
         let n2 = normal_consistency(&topo, two).into_scalar::<f32>() as f64;
-        assert!((n2 - (1.0 - cos)).abs() < 1e-6);
+        assert!(close(n2, 1.0 - cos));
     }
 }
