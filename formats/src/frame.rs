@@ -11,6 +11,24 @@ use glam::{DMat3, DMat4, DVec3};
 /// The six views in the order of the shards' `sil0..sil5`.
 pub const VIEW_NAMES: [&str; 6] = ["front", "back", "left", "right", "top", "bottom"];
 
+/// The distance of the frame's cameras from the origin (DESIGN.md section 6):
+/// the eye of the front camera is at (0, 0, 3).
+pub const CAMERA_DISTANCE: f64 = 3.0;
+/// Their vertical (and horizontal) field of view, in degrees.
+pub const FOV_Y_DEG: f64 = 50.0;
+
+/// The frame's six cameras ([`six_cameras`] at [`CAMERA_DISTANCE`] and
+/// [`FOV_Y_DEG`]) at `size x size` pixels: what the training data's
+/// silhouettes, refinement and the meshes' previews are rendered with.
+pub fn frame_cameras(size: u32) -> [Camera; 6] {
+    six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, size, size)
+}
+
+/// The front camera of the frame (camera 0 of [`frame_cameras`]).
+pub fn front_camera(size: u32) -> Camera {
+    frame_cameras(size)[0]
+}
+
 /// The fixed six cameras in the front frame for a front camera at
 /// `distance` from its target: front (0, 0, d) up +y, back (0, 0, -d) up +y,
 /// left (-d, 0, 0) up +y, right (d, 0, 0) up +y, top (0, d, 0) up -z,

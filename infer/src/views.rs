@@ -9,7 +9,7 @@ use rdsr_formats::measure::metrics::DepthMap;
 use rdsr_formats::{Camera, Mesh};
 use rdsr_npr::render::camera::PixelCamera;
 use rdsr_npr::render::raster::{silhouette, Culling};
-use rdsr_npr::render::soft::MeshBatch;
+use rdsr_npr::render::silhouette::MeshBatch;
 use rdsr_npr::render::zbuffer::{rasterize, Fragments};
 
 /// Hits nearer than this to the eye do not count (the dataset's cameras see

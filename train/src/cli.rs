@@ -95,14 +95,14 @@ pub struct SdArgs {
     pub run: RunArgs,
 }
 
-/// `--silhouette`: the values of `rdsr_npr::render::soft::Silhouette`.
+/// `--silhouette`: the values of `rdsr_npr::render::silhouette::Silhouette`.
 #[derive(clap::ValueEnum, Debug, Clone, Copy)]
 pub enum SilhouetteArg {
     Antialias,
     SoftUnion,
 }
 
-impl From<SilhouetteArg> for rdsr_npr::render::soft::Silhouette {
+impl From<SilhouetteArg> for rdsr_npr::render::silhouette::SilhouetteKind {
     fn from(a: SilhouetteArg) -> Self {
         match a {
             SilhouetteArg::Antialias => Self::Antialias,

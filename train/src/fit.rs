@@ -20,7 +20,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::measure::metrics::mask_iou;
 use rdsr_formats::shard::DecodedSample;
-use rdsr_npr::render::soft::SoftConfig;
+use rdsr_npr::render::silhouette::SilhouetteConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -38,7 +38,7 @@ pub struct FitOptions {
     pub radius: f64,
     pub laplacian_weight: f64,
     pub edge_weight: f64,
-    pub soft: SoftConfig,
+    pub soft: SilhouetteConfig,
     #[serde(skip)]
     pub backend: Backend,
     #[serde(skip)]
@@ -57,7 +57,7 @@ impl FitOptions {
             radius: 0.5,
             laplacian_weight: 1.0,
             edge_weight: 1.0,
-            soft: SoftConfig::default(),
+            soft: SilhouetteConfig::default(),
             backend: Backend::Flex,
             quiet: false,
         }

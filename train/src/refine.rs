@@ -46,7 +46,7 @@ use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
 use glam::DVec3;
 use rdsr_formats::frame::six_cameras;
-use rdsr_npr::render::soft::SoftConfig;
+use rdsr_npr::render::silhouette::SilhouetteConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -246,7 +246,7 @@ impl Refiner {
             faces.to_vec(),
             &[front.clone()],
             &front,
-            SoftConfig::default(),
+            SilhouetteConfig::default(),
             &self.device,
         )
         .map_err(err)?;
@@ -284,7 +284,7 @@ impl Refiner {
         let template = Template::from_mesh(positions, faces).map_err(|e| anyhow!("refinement: {e}"))?;
         let ad = &self.device;
         let nv = template.vertex_count();
-        let soft = SoftConfig::default();
+        let soft = SilhouetteConfig::default();
         let renderer = Renderer::new(nv, template.faces.clone(), &[front_camera(rs)], &front_camera(rk), soft, ad)?;
         let topo = template.topology(ad);
         let base = template.tensor(ad);

@@ -1,7 +1,8 @@
 //! The differentiable renderer as Burn operations (DESIGN.md section 6):
-//! soft six-view silhouettes of predicted meshes (SoftRas) and their front
-//! normal map and depth, for meshes in the front camera's frame. The pixel
-//! work runs in `rdsr_npr::render::{soft, zbuffer}` on the host
+//! six-view silhouettes of predicted meshes (by default the antialiased
+//! hard outline, or SoftRas' soft union: `rdsr_npr::render::silhouette`) and
+//! their front normal map and depth, for meshes in the front camera's frame.
+//! The pixel work runs in `rdsr_npr::render::{silhouette, zbuffer}` on the host
 //! ([`crate::hostop`]); the vertex normals and their interpolation are
 //! ordinary tensor ops, so gradients reach the positions through the
 //! normals and the barycentrics (not through which face a pixel sees).
@@ -11,9 +12,9 @@ use anyhow::{bail, Result};
 use burn::tensor::{Device, IndexingUpdateOp, Int, Tensor, TensorData};
 use rdsr_formats::Camera;
 use rdsr_npr::render::camera::PixelCamera;
-use rdsr_npr::render::soft::{self, MeshBatch, Skipped, SoftConfig, SoftState};
+use rdsr_npr::render::silhouette::{self, MeshBatch, SilhouetteConfig, SilhouetteState};
 use rdsr_npr::render::zbuffer;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// The front render of a batch: `normal` `[B, 3, H, W]` as `(n + 1) / 2` of
 /// the camera-space shading normal (0 on background, as `normal.png`),
@@ -32,13 +33,12 @@ pub struct Renderer {
     corners: [Tensor<1, Int>; 3],
     views: Arc<Vec<PixelCamera>>,
     front: PixelCamera,
-    cfg: SoftConfig,
+    cfg: SilhouetteConfig,
     vertices: usize,
-    skipped: Arc<Mutex<Skipped>>,
 }
 
-/// The soft renderer's camera for a camera of `formats`, mesh frame = world.
-pub fn soft_camera(cam: &Camera) -> PixelCamera {
+/// The renderers' pixel camera for a camera of `formats`, mesh frame = world.
+pub fn pixel_camera(cam: &Camera) -> PixelCamera {
     PixelCamera::from_camera(cam)
 }
 
@@ -50,7 +50,7 @@ impl Renderer {
         faces: Vec<[u32; 3]>,
         views: &[Camera],
         front: &Camera,
-        cfg: SoftConfig,
+        cfg: SilhouetteConfig,
         device: &Device,
     ) -> Result<Self> {
         if let Some((f, i)) =
@@ -72,11 +72,10 @@ impl Renderer {
         Ok(Self {
             corners: [corner(0), corner(1), corner(2)],
             faces: Arc::new(faces),
-            views: Arc::new(views.iter().map(soft_camera).collect()),
-            front: soft_camera(front),
+            views: Arc::new(views.iter().map(pixel_camera).collect()),
+            front: pixel_camera(front),
             cfg,
             vertices,
-            skipped: Arc::new(Mutex::new(Skipped::default())),
         })
     }
 
@@ -84,13 +83,8 @@ impl Renderer {
         &self.faces
     }
 
-    pub fn config(&self) -> &SoftConfig {
+    pub fn config(&self) -> &SilhouetteConfig {
         &self.cfg
-    }
-
-    /// Faces the last [`Self::silhouettes`] call skipped (NaN, degenerate, behind the camera, ...).
-    pub fn last_skipped(&self) -> Skipped {
-        *self.skipped.lock().unwrap()
     }
 
     fn check(&self, verts: &Tensor<3>) -> Result<usize> {
@@ -101,14 +95,13 @@ impl Renderer {
         Ok(b)
     }
 
-    /// Soft silhouettes `[B, K, H, W]` of `verts` `[B, V, 3]` in the K views.
+    /// Silhouettes `[B, K, H, W]` of `verts` `[B, V, 3]` in the K views.
     pub fn silhouettes(&self, verts: Tensor<3>) -> Result<Tensor<4>> {
         self.check(&verts)?;
         let op = SilhouetteOp {
             faces: self.faces.clone(),
             cameras: self.views.clone(),
             cfg: self.cfg,
-            skipped: self.skipped.clone(),
         };
         Ok(hostop::apply(op, vec![verts.into()]).get::<4>(0))
     }
@@ -248,23 +241,21 @@ pub fn vertex_normals(verts: Tensor<3>, corners: &[Tensor<1, Int>; 3]) -> Tensor
     sum.clone() / (sum.clone() * sum).sum_dim(2).add_scalar(1e-20).sqrt()
 }
 
-/// Soft silhouettes as a host op: vertices `[B, V, 3]` -> `[B, K, H, W]`.
+/// The silhouettes as a host op: vertices `[B, V, 3]` -> `[B, K, H, W]`.
 struct SilhouetteOp {
     faces: Arc<Vec<[u32; 3]>>,
     cameras: Arc<Vec<PixelCamera>>,
-    cfg: SoftConfig,
-    skipped: Arc<Mutex<Skipped>>,
+    cfg: SilhouetteConfig,
 }
 
 impl HostOp for SilhouetteOp {
-    type State = SoftState<f32>;
+    type State = SilhouetteState<f32>;
 
     fn forward(&self, inputs: &[HostTensor]) -> (Vec<HostTensor>, Self::State) {
         let b = inputs[0].shape[0];
         let mesh = MeshBatch { vertices: &inputs[0].data, batch: b, faces: &self.faces };
         // The renderer checked shapes, indices and cameras: nothing here can fail.
-        let state = soft::forward(mesh, &self.cameras, &self.cfg).expect("soft silhouette inputs were checked");
-        *self.skipped.lock().unwrap() = state.skipped;
+        let state = silhouette::forward(mesh, &self.cameras, &self.cfg).expect("soft silhouette inputs were checked");
         let shape = vec![b, state.views, state.height, state.width];
         (vec![HostTensor::new(shape, state.silhouettes.clone())], state)
     }
@@ -280,7 +271,7 @@ impl HostOp for SilhouetteOp {
             return vec![None];
         }
         let g =
-            soft::backward(state, &self.cameras, &self.cfg, &grads[0].data).expect("gradient of the forward's shape");
+            silhouette::backward(state, &self.cameras, &self.cfg, &grads[0].data).expect("gradient of the forward's shape");
         vec![Some(HostTensor::new(inputs[0].shape.clone(), g))]
     }
 }

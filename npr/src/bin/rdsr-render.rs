@@ -4,8 +4,8 @@
 
 use clap::{Parser, Subcommand};
 use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
-use rdsr_npr::render::soft::{Silhouette, SoftConfig};
-use rdsr_npr::render::soft_workload::{bench, case, Workload};
+use rdsr_npr::render::silhouette::{SilhouetteKind, SilhouetteConfig};
+use rdsr_npr::render::silhouette_workload::{bench, case, Workload};
 use rdsr_npr::stage::render::{render_object, shard_path};
 use rdsr_prep::config::PrepConfig;
 use std::path::PathBuf;
@@ -85,12 +85,12 @@ struct WorkloadArgs {
 }
 
 impl WorkloadArgs {
-    fn build(&self) -> anyhow::Result<(Workload, SoftConfig)> {
+    fn build(&self) -> anyhow::Result<(Workload, SilhouetteConfig)> {
         if self.batch == 0 || !(1..=6).contains(&self.views) || self.subdiv > 7 || !(1..=4096).contains(&self.res) {
             anyhow::bail!("need batch >= 1, views 1..6, subdiv <= 7, res 1..4096");
         }
-        let silhouette = if self.antialias { Silhouette::Antialias } else { Silhouette::SoftUnion };
-        let cfg = SoftConfig { sigma: self.sigma, eps: self.eps, silhouette, ..SoftConfig::default() };
+        let silhouette = if self.antialias { SilhouetteKind::Antialias } else { SilhouetteKind::SoftUnion };
+        let cfg = SilhouetteConfig { sigma: self.sigma, eps: self.eps, silhouette, ..SilhouetteConfig::default() };
         Ok((Workload::new(self.batch, self.views, self.subdiv, self.res, self.seed), cfg))
     }
 }

@@ -21,8 +21,8 @@
 //! the value is continuous; corners where two adjustments meet are not,
 //! as in the paper.
 
-use super::soft::binning::Image;
-use super::soft::Real;
+use super::binning::Image;
+use super::kernel::Real;
 use num_traits::Float;
 
 /// The widest gap between two faces' intervals, in pixels, that still joins

@@ -3,7 +3,7 @@
 //! [`PixelCamera`] as the caller gives it, and [`Cam`], the same camera in
 //! the kernels' working precision.
 
-use super::soft::{c, KernelError};
+use super::kernel::{c, KernelError};
 use num_traits::Float;
 use serde::{Deserialize, Serialize};
 

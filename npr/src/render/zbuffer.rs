@@ -11,7 +11,7 @@
 //! perspective-correct by construction).
 
 use super::camera::{Cam, PixelCamera};
-use super::soft::{KernelError, MeshBatch};
+use super::kernel::{KernelError, MeshBatch};
 use num_traits::Float;
 use rayon::prelude::*;
 

@@ -6,8 +6,8 @@
 //! (a failure under `RDSR_REQUIRE_ALL=1`).
 
 use crate::skip;
-use rdsr_npr::render::soft::SoftConfig;
-use rdsr_npr::render::soft_workload::{case, Workload};
+use rdsr_npr::render::silhouette::SilhouetteConfig;
+use rdsr_npr::render::silhouette_workload::{case, Workload};
 use std::path::Path;
 use std::process::Command;
 
@@ -19,7 +19,7 @@ fn soft_silhouettes_match_the_dense_pytorch_reference() {
     // Two bumpy icospheres (level 2: 320 faces) in three of the six views at
     // 40x40, at a wide and at the default sharpness: every face meets several pixels.
     // The antialiased outline (the default) is checked on the same meshes.
-    let cases = [SoftConfig::soft_union(1e-3, 1e-4), SoftConfig::soft_union(1e-4, 1e-4), SoftConfig::default()];
+    let cases = [SilhouetteConfig::soft_union(1e-3, 1e-4), SilhouetteConfig::soft_union(1e-4, 1e-4), SilhouetteConfig::default()];
     for cfg in cases {
         let sigma = cfg.sigma;
         let w = Workload::new(2, 3, 2, 40, 7);

@@ -7,7 +7,7 @@
 
 use rdsr_formats::rng::SplitMix64;
 use rdsr_npr::render::camera::PixelCamera;
-use rdsr_npr::render::soft::{backward, forward, MeshBatch, Silhouette, SoftConfig};
+use rdsr_npr::render::silhouette::{backward, forward, MeshBatch, SilhouetteKind, SilhouetteConfig};
 use rdsr_npr::render::zbuffer::{bary_backward, barycentrics, rasterize};
 
 /// A camera at `eye` looking at the origin (up +y unless along it), fov 50 degrees.
@@ -59,7 +59,7 @@ fn random_mesh(rng: &mut SplitMix64, batch: usize, n: usize, spread: f64, size: 
     (verts, faces)
 }
 
-fn loss(verts: &[f64], batch: usize, faces: &[[u32; 3]], cams: &[PixelCamera], cfg: &SoftConfig, g: &[f64]) -> f64 {
+fn loss(verts: &[f64], batch: usize, faces: &[[u32; 3]], cams: &[PixelCamera], cfg: &SilhouetteConfig, g: &[f64]) -> f64 {
     let s = forward(MeshBatch { vertices: verts, batch, faces }, cams, cfg).unwrap();
     s.silhouettes.iter().zip(g).map(|(a, b)| a * b).sum()
 }
@@ -98,7 +98,7 @@ fn check_gradients(
     rng: &mut SplitMix64,
     (verts, faces, batch): (&[f64], &[[u32; 3]], usize),
     cams: &[PixelCamera],
-    cfg: &SoftConfig,
+    cfg: &SilhouetteConfig,
     h: f64,
     tol: (f64, f64),
     what: &str,
@@ -136,7 +136,7 @@ fn silhouette_gradients_match_central_differences() {
     let mut rng = SplitMix64::new(7);
     // Faces from sub-pixel to several pixels, some crossing the border (spread
     // reaches outside the 32 px image at distance 3) and the support radius.
-    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8, silhouette: Silhouette::SoftUnion };
+    let cfg = SilhouetteConfig { sigma: 3e-3, eps: 1e-6, near: 0.1, tile: 8, silhouette: SilhouetteKind::SoftUnion };
     let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
     check_gradients(&mut rng, (&verts, &faces, 2), &three_cameras(), &cfg, 1e-6, (1e-3, 1e-3), "silhouette gradient");
 }
@@ -144,7 +144,7 @@ fn silhouette_gradients_match_central_differences() {
 #[test]
 fn near_plane_clipping_gradients_match_central_differences() {
     let mut rng = SplitMix64::new(11);
-    let cfg = SoftConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8, silhouette: Silhouette::SoftUnion };
+    let cfg = SilhouetteConfig { sigma: 3e-3, eps: 1e-6, near: 0.5, tile: 8, silhouette: SilhouetteKind::SoftUnion };
     let (verts, faces) = near_plane_triangles(&mut rng);
     let cams = [look_at([0.0, 0.0, 3.0], 24)];
     let (_, clipped) =
@@ -187,7 +187,7 @@ fn one_triangle_values() {
     let cam = look_at([0.0, 0.0, 3.0], 64);
     let verts: [f64; 9] = [-1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 0.0, 1.0, 0.0];
     let faces = [[0u32, 1, 2]];
-    let cfg = SoftConfig { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16, silhouette: Silhouette::SoftUnion };
+    let cfg = SilhouetteConfig { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16, silhouette: SilhouetteKind::SoftUnion };
     let s = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &cfg).unwrap();
     let at = |x: usize, y: usize| s.silhouettes[y * 64 + x];
     assert!((at(32, 32) - 1.0).abs() < 1e-12);
@@ -211,7 +211,7 @@ fn same_bits_for_any_thread_count() {
     let mut rng = SplitMix64::new(5);
     let (verts, faces) = random_mesh(&mut rng, 3, 200, 1.0, 0.2);
     let cams = [look_at([0.0, 0.0, 3.0], 64), look_at([3.0, 0.0, 0.0], 64)];
-    for cfg in [SoftConfig::default(), SoftConfig::soft_union(1e-4, 1e-4)] {
+    for cfg in [SilhouetteConfig::default(), SilhouetteConfig::soft_union(1e-4, 1e-4)] {
         let run = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
@@ -237,7 +237,7 @@ fn same_bits_for_any_thread_count() {
 #[test]
 fn bad_geometry_is_skipped_and_counted() {
     let cam = look_at([0.0, 0.0, 3.0], 32);
-    for cfg in [SoftConfig::default(), SoftConfig::soft_union(1e-4, 1e-4)] {
+    for cfg in [SilhouetteConfig::default(), SilhouetteConfig::soft_union(1e-4, 1e-4)] {
         let nan = f64::NAN;
         let inf = f64::INFINITY;
         #[rustfmt::skip]
@@ -274,7 +274,7 @@ fn bad_geometry_is_skipped_and_counted() {
         assert!(forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &[[0, 1, 99]] }, &[cam], &cfg).is_err());
         assert!(forward(MeshBatch { vertices: &verts[..5], batch: 1, faces: &faces }, &[cam], &cfg).is_err());
         assert!(forward(m, &[], &cfg).is_err());
-        assert!(forward(m, &[cam], &SoftConfig { sigma: 0.0, ..cfg }).is_err());
+        assert!(forward(m, &[cam], &SilhouetteConfig { sigma: 0.0, ..cfg }).is_err());
         assert!(backward(&s, &[cam], &cfg, &g[1..]).is_err());
     }
 }
@@ -286,7 +286,7 @@ fn small_sigma_thresholded_equals_the_hard_raster() {
     let mut rng = SplitMix64::new(9);
     let (verts, faces) = random_mesh(&mut rng, 1, 300, 0.9, 0.15);
     let cam = look_at([0.3, 0.2, 3.0], 64);
-    let cfg = SoftConfig { sigma: 1e-9, eps: 1e-4, near: 0.1, tile: 16, silhouette: Silhouette::SoftUnion };
+    let cfg = SilhouetteConfig { sigma: 1e-9, eps: 1e-4, near: 0.1, tile: 16, silhouette: SilhouetteKind::SoftUnion };
     let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
     let s = forward(m, &[cam], &cfg).unwrap();
     let fr = rasterize(m, &cam, 0.1).unwrap();
@@ -310,7 +310,7 @@ fn kernels_use_the_pinhole_projection() {
     let soft_cam = PixelCamera::from_camera(&cam);
     let pin = cam.pinhole();
     let w2c = cam.world_to_camera();
-    let cfg = SoftConfig::soft_union(1e-9, 1e-4);
+    let cfg = SilhouetteConfig::soft_union(1e-9, 1e-4);
     let c2w = w2c.inverse();
     for (i, j, depth) in [(20usize, 31usize, 2.7), (7, 3, 3.4), (40, 44, 2.2)] {
         // A small triangle (about 0.3 px) around the point Pinhole puts on pixel (i, j)'s ray
@@ -345,7 +345,7 @@ fn kernels_use_the_pinhole_projection() {
     }
 }
 
-// --- the antialiased hard outline (Silhouette::Antialias) --------------------
+// --- the antialiased hard outline (SilhouetteKind::Antialias) --------------------
 
 #[test]
 fn antialiased_gradients_match_central_differences() {
@@ -354,7 +354,7 @@ fn antialiased_gradients_match_central_differences() {
     // where two adjustments meet at a corner pixel), so central differences
     // with a tiny step see the analytic derivative.
     let mut rng = SplitMix64::new(17);
-    let cfg = SoftConfig { tile: 8, ..SoftConfig::default() };
+    let cfg = SilhouetteConfig { tile: 8, ..SilhouetteConfig::default() };
     let (verts, faces) = random_mesh(&mut rng, 2, 40, 1.6, 0.25);
     let (pairs, _) = check_gradients(
         &mut rng,
@@ -371,7 +371,7 @@ fn antialiased_gradients_match_central_differences() {
 #[test]
 fn antialiased_near_plane_gradients_match_central_differences() {
     let mut rng = SplitMix64::new(11);
-    let cfg = SoftConfig { near: 0.5, tile: 8, ..SoftConfig::default() };
+    let cfg = SilhouetteConfig { near: 0.5, tile: 8, ..SilhouetteConfig::default() };
     let (verts, faces) = near_plane_triangles(&mut rng);
     let cams = [look_at([0.0, 0.0, 3.0], 24)];
     let (pairs, clipped) = check_gradients(
@@ -426,7 +426,7 @@ fn antialiased_silhouettes_keep_the_size_that_the_union_loses() {
         let centre = [rng.range(-0.05, 0.05), rng.range(-0.05, 0.05)];
         let (verts, faces) = double_disc(centre, 0.4, n);
         let m = MeshBatch { vertices: &verts[..], batch: 1, faces: &faces };
-        let s = forward(m, &[cam], &SoftConfig::default()).unwrap();
+        let s = forward(m, &[cam], &SilhouetteConfig::default()).unwrap();
         let fr = rasterize(m, &cam, 0.1).unwrap();
         // Away from the outline (all four neighbours alike) the value is the hard raster's.
         let hard = |x: usize, y: usize| fr.face[y * 64 + x] != u32::MAX;
@@ -441,7 +441,7 @@ fn antialiased_silhouettes_keep_the_size_that_the_union_loses() {
         let mass = s.silhouettes.iter().sum::<f64>() / area_px;
         spread = (spread.0.min(mass), spread.1.max(mass));
         aa += mass;
-        let u = forward(m, &[cam], &SoftConfig::soft_union(1e-4, 1e-4)).unwrap();
+        let u = forward(m, &[cam], &SilhouetteConfig::soft_union(1e-4, 1e-4)).unwrap();
         union += u.silhouettes.iter().filter(|&&v| v >= 0.5).count() as f64 / area_px;
     }
     let (aa, union) = (aa / cases as f64, union / cases as f64);
@@ -464,7 +464,7 @@ fn antialiased_edge_is_the_box_coverage_along_the_axis() {
         let (x0, y0, y1) = ((5.0 - cam.cx) / cam.fx * 3.0, -0.6, 0.6);
         let verts = [x0, y0, 0.0, x_edge, y0, 0.0, x_edge, y1, 0.0, x0, y1, 0.0];
         let faces = [[0u32, 1, 2], [0, 2, 3]];
-        let s = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &SoftConfig::default())
+        let s = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &SilhouetteConfig::default())
             .unwrap();
         let row = 24 * 48;
         let (a, b) = (s.silhouettes[row + 20], s.silhouettes[row + 21]);

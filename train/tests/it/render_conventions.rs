@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::measure::metrics::mask_iou;
 use rdsr_formats::shard::read_shard;
-use rdsr_npr::render::soft::SoftConfig;
+use rdsr_npr::render::silhouette::SilhouetteConfig;
 use rdsr_train::render::Renderer;
 use std::path::{Path, PathBuf};
 
@@ -74,7 +74,7 @@ fn psb_sample_renders_match_the_dataset() {
     assert_eq!(shards.len(), 19);
     let device = Device::flex();
     // SoftRas' union at sigma -> 0 thresholded at 0.5 is the hard coverage of the pixel centres.
-    let cfg = SoftConfig::soft_union(1e-9, 1e-4);
+    let cfg = SilhouetteConfig::soft_union(1e-9, 1e-4);
     let mut worst = Worst { sil_iou: 1.0, ..Default::default() };
     let mut normal_means = Vec::new();
     let (mut aa_mass, mut target_pixels) = (0.0f64, 0.0f64);
@@ -109,7 +109,7 @@ fn psb_sample_renders_match_the_dataset() {
             let sil: Vec<f32> = r.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
             // The antialiased outline (the training default) has the dataset's size: its mass
             // against the silhouettes' pixel counts, summed over every view compared.
-            let ra = Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], SoftConfig::default(), &device).unwrap();
+            let ra = Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], SilhouetteConfig::default(), &device).unwrap();
             let aa: Vec<f32> = ra.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
             aa_mass += aa.iter().map(|&v| v as f64).sum::<f64>();
             target_pixels += d.silhouettes.iter().flatten().filter(|&&v| v > 127).count() as f64;

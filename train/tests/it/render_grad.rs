@@ -5,12 +5,12 @@
 //! tests; here the chain through the host ops is checked exactly: the
 //! autodiff gradient of the whole front render equals the direct part
 //! plus `bary_backward` of the barycentric part, and the silhouette op's
-//! gradient equals `soft::backward`.
+//! gradient equals `silhouette::backward`.
 
 use burn::tensor::{DType, Device, Tensor, TensorData};
 use rdsr_formats::frame::six_cameras;
 use rdsr_npr::render::camera::PixelCamera;
-use rdsr_npr::render::soft::{self, MeshBatch, SoftConfig};
+use rdsr_npr::render::silhouette::{self, MeshBatch, SilhouetteConfig};
 use rdsr_npr::render::zbuffer;
 use rdsr_train::render::{shade, PixelFaces, Renderer};
 use rdsr_train::template::Template;
@@ -109,8 +109,8 @@ fn host_ops_chain_exactly() {
     let v: Vec<f32> = v64.iter().map(|&x| x as f32).collect();
     let cams = six_cameras(3.0, 50.0, 32, 32);
     let device = Device::flex().autodiff();
-    // Silhouettes, both formulations: the op's gradient is soft::backward of the upstream weights.
-    for cfg in [SoftConfig::soft_union(3e-3, 1e-4), SoftConfig::default()] {
+    // Silhouettes, both formulations: the op's gradient is silhouette::backward of the upstream weights.
+    for cfg in [SilhouetteConfig::soft_union(3e-3, 1e-4), SilhouetteConfig::default()] {
         let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], cfg, &device).unwrap();
         let verts = Tensor::<3>::from_data(TensorData::new(v.clone(), [2, nv, 3]), &device).require_grad();
         let sil = r.silhouettes(verts.clone()).unwrap();
@@ -119,13 +119,13 @@ fn host_ops_chain_exactly() {
         let grads = (sil * wt).sum().backward();
         let got: Vec<f32> = verts.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
         let soft_cams: Vec<PixelCamera> = cams.iter().map(PixelCamera::from_camera).collect();
-        let state = soft::forward(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &soft_cams, &cfg).unwrap();
-        let want = soft::backward(&state, &soft_cams, &cfg, &g).unwrap();
+        let state = silhouette::forward(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &soft_cams, &cfg).unwrap();
+        let want = silhouette::backward(&state, &soft_cams, &cfg, &g).unwrap();
         let scale = want.iter().fold(0f32, |m, x| m.max(x.abs()));
         let err = got.iter().zip(&want).fold(0f32, |m, (a, b)| m.max((a - b).abs())) / scale;
         assert!(scale > 0.0 && err < 1e-5, "silhouette op gradient differs by {err:.2e} ({:?})", cfg.silhouette);
     }
-    let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], SoftConfig::default(), &device).unwrap();
+    let r = Renderer::new(nv, faces.clone(), &cams, &cams[0], SilhouetteConfig::default(), &device).unwrap();
     let soft_cams: Vec<PixelCamera> = cams.iter().map(PixelCamera::from_camera).collect();
 
     // Front: autodiff of the whole render = direct part + bary_backward of the barycentric part.

@@ -9,8 +9,8 @@ use crate::nets::confidence::ConfidenceConfig;
 use crate::nets::sdnet::SdNetConfig;
 use crate::nets::unet::UNetConfig;
 use anyhow::{anyhow, Result};
-use rdsr_formats::frame::six_cameras;
-use rdsr_npr::render::soft::{Silhouette, SoftConfig};
+use rdsr_formats::frame::frame_cameras;
+use rdsr_npr::render::silhouette::{SilhouetteKind, SilhouetteConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -54,7 +54,7 @@ pub struct SdModelConfig {
     pub confidence: ConfidenceConfig,
 }
 
-/// The silhouette renderer's settings (see `rdsr_npr::render::soft::SoftConfig`).
+/// The silhouette renderer's settings (see `rdsr_npr::render::silhouette::SilhouetteConfig`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RenderConfig {
@@ -70,7 +70,7 @@ pub struct RenderConfig {
     /// default) or `soft_union` (SoftRas' union of the paper, which makes
     /// the learnt meshes too small); `sigma` and `eps` are the union's.
     #[serde(default)]
-    pub silhouette: Silhouette,
+    pub silhouette: SilhouetteKind,
 }
 
 fn d_resolution() -> usize {
@@ -97,26 +97,24 @@ fn d_near() -> f64 {
 
 impl Default for RenderConfig {
     fn default() -> Self {
-        Self { sigma: d_sigma(), eps: d_eps(), near: d_near(), silhouette: Silhouette::default() }
+        Self { sigma: d_sigma(), eps: d_eps(), near: d_near(), silhouette: SilhouetteKind::default() }
     }
 }
 
 impl RenderConfig {
-    pub fn soft(&self) -> SoftConfig {
-        SoftConfig {
+    pub fn soft(&self) -> SilhouetteConfig {
+        SilhouetteConfig {
             sigma: self.sigma,
             eps: self.eps,
             near: self.near,
             silhouette: self.silhouette,
-            ..SoftConfig::default()
+            ..SilhouetteConfig::default()
         }
     }
 }
 
-/// The distance of the frame's cameras from the origin (DESIGN.md section 6).
-pub const CAMERA_DISTANCE: f64 = 3.0;
-/// Their vertical field of view.
-pub const FOV_Y_DEG: f64 = 50.0;
+/// The frame's cameras (DESIGN.md section 6), owned by `rdsr_formats::frame`.
+pub use rdsr_formats::frame::{CAMERA_DISTANCE, FOV_Y_DEG};
 
 impl SdConfig {
     /// Reads and checks a TOML file.
@@ -159,7 +157,7 @@ impl SdConfig {
     /// The six cameras of the frame at the model's resolution (front first).
     pub fn cameras(&self) -> [rdsr_formats::Camera; 6] {
         let r = self.model.resolution as u32;
-        six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, r, r)
+        frame_cameras(r)
     }
 }
 

@@ -6,7 +6,7 @@
 
 use crate::engine::config::{DataConfig, TrainConfig};
 use crate::losses::sr::SrLossConfig;
-use crate::nets::unet::UNetConfig;
+pub use crate::nets::unet::SrModelConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -21,45 +21,6 @@ pub struct SrConfig {
     pub train: TrainConfig,
     #[serde(default)]
     pub data: DataConfig,
-}
-
-/// SR-Net's U-Net (DESIGN.md section 6): its widths (`encoder_widths`,
-/// `decoder_widths`, `batch_norm_momentum`, the keys of [`UNetConfig`]) at
-/// a resolution.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SrModelConfig {
-    /// Side of the square images the network sees; the 128x128 shards are
-    /// reduced by an integer factor (area average for the normal map, any-pixel
-    /// for sketch lines, majority for silhouettes). Must divide by 2^levels.
-    #[serde(default = "d_resolution")]
-    pub resolution: usize,
-    /// Paper: encoder 64 128 256 512 512, decoder 256 128 64 64.
-    #[serde(flatten)]
-    pub unet: UNetConfig,
-}
-
-fn d_resolution() -> usize {
-    128
-}
-
-impl SrModelConfig {
-    /// The paper's widths at 128x128.
-    pub fn paper() -> Self {
-        Self {
-            resolution: 128,
-            unet: UNetConfig {
-                encoder_widths: vec![64, 128, 256, 512, 512],
-                decoder_widths: vec![256, 128, 64, 64],
-                batch_norm_momentum: 0.1,
-            },
-        }
-    }
-
-    /// Number of down (and up) levels.
-    pub fn levels(&self) -> usize {
-        self.unet.decoder_widths.len()
-    }
 }
 
 impl SrConfig {

@@ -1,41 +1,19 @@
-//! Soft silhouettes of triangle meshes and their analytic gradient (SoftRas,
-//! Liu et al. 2019, Eq. 1 and 4 with the silhouette aggregate of Eq. 7;
-//! PyTorch3D's `SoftSilhouetteShader`): for pixel i and face j,
-//! `D_ij = sigmoid(delta_ij d_ij^2 / sigma)` with `d_ij` the distance from
-//! the pixel centre to the face's edges (`delta = +1` inside, `-1` outside),
-//! and the silhouette `S_i = 1 - prod_j (1 - D_ij)`.
-//!
-//! Plain Rust, generic over `f32` (training) and `f64` (gradient checks).
-//! Faces are clipped to the near plane, projected with the pixel-centre
-//! intrinsics of `formats::camera`, binned into screen tiles (PyTorch3D's
-//! coarse pass) and shaded tile by tile in parallel. Every pixel sums its
-//! faces in face order and every gradient is reduced in a fixed order, so
-//! the bits do not depend on the thread count.
-//!
-//! The kernel is split as Burn's custom-kernel example is: the cameras
-//! ([`super::camera`]), the coarse pass ([`binning`]), the forward pass
-//! ([`forward()`]) and the backward pass ([`backward()`]).
+//! What the renderers' kernels share, below all of them: the silhouette
+//! settings ([`SilhouetteConfig`], [`SilhouetteKind`]), the errors of a
+//! batch that cannot be rendered ([`KernelError`]), a batch of meshes
+//! ([`MeshBatch`]) and the float types the kernels run in ([`Real`]).
 
-mod backward;
-pub(crate) mod binning;
-mod forward;
-
-pub use backward::backward;
-pub use binning::Skipped;
-pub use forward::forward;
-
-use binning::Image;
 use num_traits::Float;
 use serde::{Deserialize, Serialize};
 
-/// Settings of the soft silhouette.
+/// Settings of the silhouette renderer (both kinds).
 ///
 /// Distances are in NDC units, `2 / min(width, height)` per pixel (as in
 /// PyTorch3D), so one `sigma` blurs the same share of the image at any
 /// resolution: the default `1e-4` is 0.41 px^2 at 128x128.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct SoftConfig {
+pub struct SilhouetteConfig {
     /// Sharpness: `D = sigmoid(delta d^2 / sigma)`, `d` in NDC units (NDC^2).
     pub sigma: f64,
     /// A face counts at a pixel only where `D >= eps`; outside the support
@@ -46,14 +24,14 @@ pub struct SoftConfig {
     pub near: f64,
     /// Edge of the screen tiles of the binning pass, in pixels.
     pub tile: usize,
-    /// How the faces make one silhouette (see [`Silhouette`]).
-    pub silhouette: Silhouette,
+    /// How the faces make one silhouette (see [`SilhouetteKind`]).
+    pub silhouette: SilhouetteKind,
 }
 
 /// How the faces of a mesh make its silhouette.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Silhouette {
+pub enum SilhouetteKind {
     /// The hard coverage of the pixel centres with analytic edge
     /// antialiasing ([`super::antialias`], Laine et al. 2020): unbiased in
     /// size, gradients at the outline only; `sigma` and `eps` are unused.
@@ -66,20 +44,20 @@ pub enum Silhouette {
     SoftUnion,
 }
 
-impl Default for SoftConfig {
+impl Default for SilhouetteConfig {
     fn default() -> Self {
-        Self { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16, silhouette: Silhouette::default() }
+        Self { sigma: 1e-4, eps: 1e-4, near: 0.1, tile: 16, silhouette: SilhouetteKind::default() }
     }
 }
 
-impl SoftConfig {
+impl SilhouetteConfig {
     /// SoftRas' union at this sharpness (the formulation of the paper).
     pub fn soft_union(sigma: f64, eps: f64) -> Self {
-        Self { sigma, eps, silhouette: Silhouette::SoftUnion, ..Self::default() }
+        Self { sigma, eps, silhouette: SilhouetteKind::SoftUnion, ..Self::default() }
     }
 }
 
-impl SoftConfig {
+impl SilhouetteConfig {
     /// `T = ln((1 - eps) / eps)`: a face counts where `delta d^2 / sigma >= -T`.
     pub fn cut(&self) -> f64 {
         ((1.0 - self.eps) / self.eps).ln()
@@ -119,7 +97,7 @@ pub enum KernelError {
     #[error("camera {0} has a non-finite or zero value")]
     BadCamera(usize),
     #[error("bad silhouette renderer settings {0:?}: need sigma > 0, 0 < eps < 0.5, near > 0, tile > 0")]
-    Config(SoftConfig),
+    Config(SilhouetteConfig),
     #[error("upstream gradient has {got} values, expected {expected}")]
     GradShape { got: usize, expected: usize },
 }
@@ -147,26 +125,6 @@ impl<T> MeshBatch<'_, T> {
         }
         Ok(nv)
     }
-}
-
-/// The forward result, kept for [`backward`].
-pub struct SoftState<T> {
-    pub batch: usize,
-    pub views: usize,
-    pub width: usize,
-    pub height: usize,
-    /// `[batch, views, height, width]`.
-    pub silhouettes: Vec<T>,
-    /// `P = prod_j (1 - D_ij)` per pixel (kept: `1 - S` loses digits where S is near 1);
-    /// empty for [`Silhouette::Antialias`].
-    pub(crate) transmission: Vec<T>,
-    pub skipped: Skipped,
-    /// Pixel-face pairs inside the support, or outline crossings antialiased (the work done).
-    pub pairs: usize,
-    pub(crate) images: Vec<Image<T>>,
-    /// Per image, the antialiased outline crossings (empty for the union).
-    pub(crate) crossings: Vec<Vec<super::antialias::Crossing<T>>>,
-    pub(crate) vertices_per_mesh: usize,
 }
 
 #[inline]

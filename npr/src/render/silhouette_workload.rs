@@ -4,7 +4,7 @@
 //! perturbed icospheres seen by the fixed six cameras of the front frame.
 
 use super::camera::PixelCamera;
-use super::soft::{self, MeshBatch, SoftConfig};
+use super::silhouette::{self, MeshBatch, SilhouetteConfig};
 use super::zbuffer;
 use rdsr_formats::frame::six_cameras;
 use rdsr_formats::rng::SplitMix64;
@@ -67,7 +67,7 @@ pub struct BenchReport {
 
 /// Times forward and backward of the soft silhouettes (upstream gradient
 /// `S - 0.5`) and the front visibility buffer, `reps` times after a warm-up.
-pub fn bench(w: &Workload, cfg: &SoftConfig, reps: usize) -> BenchReport {
+pub fn bench(w: &Workload, cfg: &SilhouetteConfig, reps: usize) -> BenchReport {
     let verts = w.vertices_f32();
     let mesh = MeshBatch { vertices: &verts[..], batch: w.batch, faces: &w.faces };
     let mut r = BenchReport {
@@ -87,10 +87,10 @@ pub fn bench(w: &Workload, cfg: &SoftConfig, reps: usize) -> BenchReport {
     };
     for rep in 0..=reps {
         let t0 = Instant::now();
-        let state = soft::forward(mesh, &w.cameras, cfg).expect("workload is valid");
+        let state = silhouette::forward(mesh, &w.cameras, cfg).expect("workload is valid");
         let t1 = Instant::now();
         let g: Vec<f32> = state.silhouettes.iter().map(|s| s - 0.5).collect();
-        let grad = soft::backward(&state, &w.cameras, cfg, &g).expect("workload is valid");
+        let grad = silhouette::backward(&state, &w.cameras, cfg, &g).expect("workload is valid");
         let t2 = Instant::now();
         let frags = zbuffer::rasterize(mesh, &w.cameras[0], cfg.near).expect("workload is valid");
         let bary = zbuffer::barycentrics(mesh, &w.cameras[0], &frags.face).expect("workload is valid");
@@ -112,7 +112,7 @@ pub fn bench(w: &Workload, cfg: &SoftConfig, reps: usize) -> BenchReport {
 /// The workload with the f64 silhouettes and vertex gradients of
 /// `sum(G * S)` for a seeded `G` in [-1, 1], in the JSON layout
 /// `soft_reference.py check` reads (`outputs: false`: inputs only).
-pub fn case(w: &Workload, cfg: &SoftConfig, seed: u64, outputs: bool) -> serde_json::Value {
+pub fn case(w: &Workload, cfg: &SilhouetteConfig, seed: u64, outputs: bool) -> serde_json::Value {
     let mesh = MeshBatch { vertices: &w.vertices[..], batch: w.batch, faces: &w.faces };
     let nv = w.vertices.len() / 3 / w.batch;
     let (k, res) = (w.cameras.len(), w.cameras[0].width);
@@ -137,10 +137,10 @@ pub fn case(w: &Workload, cfg: &SoftConfig, seed: u64, outputs: bool) -> serde_j
         "faces": w.faces, "vertices": nest(&w.vertices), "cameras": cameras,
     });
     if outputs {
-        let state = soft::forward(mesh, &w.cameras, cfg).expect("workload is valid");
+        let state = silhouette::forward(mesh, &w.cameras, cfg).expect("workload is valid");
         let mut rng = SplitMix64::new(seed ^ 0x5EED);
         let g: Vec<f64> = (0..state.silhouettes.len()).map(|_| 2.0 * rng.next_f64() - 1.0).collect();
-        let grad = soft::backward(&state, &w.cameras, cfg, &g).expect("workload is valid");
+        let grad = silhouette::backward(&state, &w.cameras, cfg, &g).expect("workload is valid");
         out["grad_output"] = serde_json::json!(images(&g));
         out["silhouettes"] = serde_json::json!(images(&state.silhouettes));
         out["grad_vertices"] = serde_json::json!(nest(&grad));

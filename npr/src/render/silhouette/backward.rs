@@ -3,9 +3,10 @@
 //! near-plane clipping to the mesh frame.
 
 use super::super::antialias;
+use super::super::binning::{tile_range, Image, Poly, Source};
 use super::super::camera::{cams, Cam, PixelCamera};
-use super::binning::{tile_range, Image, Poly, Source};
-use super::{c, KernelError, Real, Silhouette, SoftConfig, SoftState, LANES};
+use super::super::kernel::{c, KernelError, Real, SilhouetteKind, SilhouetteConfig, LANES};
+use super::SilhouetteState;
 use num_traits::Float;
 use rayon::prelude::*;
 
@@ -174,9 +175,9 @@ fn grad_tile_body<T: Real>(
 /// The gradient `[batch, V, 3]` of `sum(grad_out * S)` with respect to the
 /// mesh-frame vertices, for the same inputs as the [`forward`] that made `state`.
 pub fn backward<T: Real>(
-    state: &SoftState<T>,
+    state: &SilhouetteState<T>,
     cameras: &[PixelCamera],
-    cfg: &SoftConfig,
+    cfg: &SilhouetteConfig,
     grad_out: &[T],
 ) -> Result<Vec<T>, KernelError> {
     let (w, h, nk, nv) = (state.width, state.height, state.views, state.vertices_per_mesh);
@@ -185,7 +186,7 @@ pub fn backward<T: Real>(
     }
     let (cams, _, _) = cams::<T>(cameras)?;
     let near: T = c(cfg.near);
-    if cfg.silhouette == Silhouette::Antialias {
+    if cfg.silhouette == SilhouetteKind::Antialias {
         let per_image: Vec<Vec<T>> = (0..state.images.len())
             .into_par_iter()
             .map(|m| {

@@ -2,8 +2,8 @@
 //! clipped to the near plane, projected, and listed in the screen tiles its
 //! support reaches, in face order.
 
-use super::super::camera::{project, Cam};
-use super::{c, SoftConfig};
+use super::camera::{project, Cam};
+use super::kernel::{c, SilhouetteConfig};
 use num_traits::Float;
 use serde::{Deserialize, Serialize};
 
@@ -112,7 +112,7 @@ pub(crate) fn prepare<T: Float>(
     cam_verts: Vec<[T; 3]>,
     faces: &[[u32; 3]],
     cam: &Cam<T>,
-    cfg: &SoftConfig,
+    cfg: &SilhouetteConfig,
     (w, h): (usize, usize),
     radius: f64,
 ) -> Image<T> {

@@ -2,9 +2,10 @@
 //! the union's transmission `prod (1 - D)` tile by tile.
 
 use super::super::antialias;
+use super::super::binning::{prepare, tile_range, Image, Poly, Skipped};
 use super::super::camera::{cams, PixelCamera};
-use super::binning::{prepare, tile_range, Image, Poly, Skipped};
-use super::{c, KernelError, MeshBatch, Real, Silhouette, SoftConfig, SoftState, LANES};
+use super::super::kernel::{c, KernelError, MeshBatch, Real, SilhouetteKind, SilhouetteConfig, LANES};
+use super::SilhouetteState;
 use rayon::prelude::*;
 
 /// `1 - D` of polygon `poly` at the pixels `(x0 + i, y)`, `i < LANES`, with
@@ -123,16 +124,16 @@ fn shade_tile_body<T: Real>(img: &Image<T>, tile: usize, tx: usize, t: usize, sc
 pub fn forward<T: Real>(
     mesh: MeshBatch<'_, T>,
     cameras: &[PixelCamera],
-    cfg: &SoftConfig,
-) -> Result<SoftState<T>, KernelError> {
+    cfg: &SilhouetteConfig,
+) -> Result<SilhouetteState<T>, KernelError> {
     cfg.validate()?;
     let nv = mesh.checked_vertex_count()?;
     let (cams, w, h) = cams::<T>(cameras)?;
     let nk = cams.len();
     // The antialiased outline needs every polygon within a pixel of a pixel pair.
     let radius = match cfg.silhouette {
-        Silhouette::SoftUnion => cfg.support_px(w.min(h)),
-        Silhouette::Antialias => 1.0,
+        SilhouetteKind::SoftUnion => cfg.support_px(w.min(h)),
+        SilhouetteKind::Antialias => 1.0,
     };
     let images: Vec<Image<T>> = (0..mesh.batch * nk)
         .into_par_iter()
@@ -146,12 +147,12 @@ pub fn forward<T: Real>(
     for img in &images {
         skipped.add(&img.skipped);
     }
-    if cfg.silhouette == Silhouette::Antialias {
+    if cfg.silhouette == SilhouetteKind::Antialias {
         let per_image: Vec<(Vec<T>, Vec<antialias::Crossing<T>>)> =
             images.par_iter().map(|img| antialias::image(img, (w, h), cfg.tile)).collect();
         let pairs = per_image.iter().map(|(_, x)| x.len()).sum();
         let (silhouettes, crossings) = per_image.into_iter().unzip::<_, _, Vec<_>, Vec<_>>();
-        return Ok(SoftState {
+        return Ok(SilhouetteState {
             batch: mesh.batch,
             views: nk,
             width: w,
@@ -187,7 +188,7 @@ pub fn forward<T: Real>(
         }
     }
     let silhouettes = transmission.iter().map(|&p| T::one() - p).collect();
-    Ok(SoftState {
+    Ok(SilhouetteState {
         batch: mesh.batch,
         views: nk,
         width: w,
