@@ -4,7 +4,6 @@
 //! that are graphs over the sphere (star-shaped or of revolution).
 
 pub mod check;
-pub mod hash;
 pub mod icosphere;
 pub mod profile;
 pub mod radial;

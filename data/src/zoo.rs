@@ -1,12 +1,12 @@
 //! The catalogue: 15 objects in 5 categories, each a deterministic function
 //! of a few numbers and a seed, and the writer of the `<category>/<name>.off` files.
 
-use crate::hash::Stream;
 use crate::profile::Profile;
 use crate::radial::{Bump, Part, Radial, Warp};
 use crate::revolution::{Revolution, Ribs};
 use crate::shape::{Object, Pose, Shape};
 use glam::DVec3;
+use rdsr_formats::rng::SplitMix64;
 use std::f64::consts::{PI, TAU};
 use std::path::{Path, PathBuf};
 
@@ -89,7 +89,7 @@ pub fn write_zoo(out: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// An off-centre, non-unit, generically rotated pose from `seed`; `squash`
 /// makes the shape's y axis shorter, so that round shapes get distinct principal axes.
 fn pose(seed: u64, squash: f64) -> Pose {
-    let mut s = Stream::new(seed ^ 0x5053_4f50);
+    let mut s = SplitMix64::mixed(seed ^ 0x5053_4f50);
     let scale = s.range(0.6, 1.6);
     let axis = unit(&mut s);
     let angle = s.range(0.4, 1.0);
@@ -98,7 +98,7 @@ fn pose(seed: u64, squash: f64) -> Pose {
 }
 
 /// A direction uniform on the unit sphere.
-fn unit(s: &mut Stream) -> DVec3 {
+fn unit(s: &mut SplitMix64) -> DVec3 {
     let z = s.range(-1.0, 1.0);
     let phi = s.range(0.0, TAU);
     let r = (1.0 - z * z).sqrt();
@@ -108,12 +108,12 @@ fn unit(s: &mut Stream) -> DVec3 {
 /// Ellipsoid with `count` Gaussian bumps and dents of varied size; `bias`
 /// in [-1, 1] leans the heights towards bumps (+) or dents (-).
 fn blob(name: &'static str, seed: u64, count: usize, bias: f64) -> Object {
-    let mut s = Stream::new(seed);
+    let mut s = SplitMix64::mixed(seed);
     let bumps = (0..count)
         .map(|_| {
             let dir = unit(&mut s);
             let width = s.range(0.15, 0.4);
-            let sign = if s.unit() < 0.5 * (1.0 + bias) { 1.0 } else { -1.0 };
+            let sign = if s.next_f64() < 0.5 * (1.0 + bias) { 1.0 } else { -1.0 };
             // Height proportional to width keeps the slopes (height / width) moderate.
             let height = sign * s.range(0.8, 1.2) * width;
             Bump { dir, width, height }
@@ -251,7 +251,7 @@ fn limb_warps(tips: &[DVec3], gain: f64) -> Vec<Warp> {
 /// alternately tilted up and down by `tilt`, with fillets between them;
 /// thin arms (small `root` radius) get warps.
 fn starfish(name: &'static str, seed: u64, arms: usize, root: f64, tilt: f64) -> Object {
-    let mut s = Stream::new(seed);
+    let mut s = SplitMix64::mixed(seed);
     let tips: Vec<DVec3> = (0..arms)
         .map(|k| {
             let a = TAU * k as f64 / arms as f64 + s.range(-0.08, 0.08);

@@ -12,6 +12,14 @@ impl SplitMix64 {
         Self(seed)
     }
 
+    /// A generator whose state is `seed` mixed once (the example data's zoo,
+    /// whose objects' seeds are small, close integers): the same numbers as
+    /// the zoo's former generator, so `data/example` keeps its bytes.
+    pub fn mixed(seed: u64) -> Self {
+        let mut g = Self(seed);
+        Self(g.next_u64().wrapping_add(0x9e37_79b9_7f4a_7c15))
+    }
+
     /// A generator for one purpose of one epoch: the streams of different
     /// `(seed, epoch, purpose)` do not overlap in practice.
     pub fn for_epoch(seed: u64, epoch: u64, purpose: u64) -> Self {
@@ -62,6 +70,16 @@ impl SplitMix64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reference_values_and_the_mixed_start() {
+        // The first outputs of the reference splitmix64 seeded with 0.
+        let mut g = SplitMix64::new(0);
+        assert_eq!((g.next_u64(), g.next_u64()), (0xE220_A839_7B1D_CDAF, 0x6E78_9E6A_A1B9_65F4));
+        // mixed(seed) starts where splitmix64(seed) + gamma is, as the zoo did.
+        let m = SplitMix64::mixed(7);
+        assert_eq!(m.0, SplitMix64::new(7).next_u64().wrapping_add(0x9e37_79b9_7f4a_7c15));
+    }
 
     #[test]
     fn reproducible_and_a_permutation() {

@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use rdsr_formats::atomic::write_json_atomic;
 use rdsr_formats::measure::metrics::{compare_meshes_detailed, depth_error, CompareConfig};
 use rdsr_formats::picture::Draw as _;
+use rdsr_train::refine::{NoSketch, SrSketch};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -83,12 +84,7 @@ struct Done {
 
 /// The mesh of one sketch, with the sketch's file in the error.
 fn reconstruct(sketch: &Path, rec: &dyn Reconstruct, prepared: &Prepared) -> Result<Prediction> {
-    let what = match rec.method() {
-        Method::Inflate => "inflation",
-        Method::Sdnet => "SD-Net",
-        Method::Sphere => "sphere",
-    };
-    rec.reconstruct(prepared).with_context(|| format!("{}: {what}", sketch.display()))
+    rec.reconstruct(prepared).with_context(|| format!("{}: {}", sketch.display(), rec.label()))
 }
 
 fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &dyn Reconstruct) -> Result<Done> {
@@ -114,18 +110,12 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &dyn Rec
         );
         let sketches: Vec<_> =
             std::iter::once(&pred.mesh).chain(pred.unrefined.as_ref()).map(|m| rec.sketch_of(m)).collect();
-        fn panel(s: &std::result::Result<(Vec<f32>, usize), String>) -> crate::preview::SrPanel<'_> {
-            match s {
-                Ok((v, r)) => Ok((v.as_slice(), *r)),
-                Err(why) => Err(why.as_str()),
-            }
-        }
+        let panel = |s: &'_ std::result::Result<SrSketch, NoSketch>| s.as_ref().map_err(|why| why.0.as_str());
         let mut rows = vec![crate::preview::MeshRow { label: "mesh", mesh: &pred.mesh, sr: panel(&sketches[0]) }];
         if let Some(before) = &pred.unrefined {
             rows[0].label = "refined";
             // With a learned model the refinement starts from the inflation; the network's mesh is its guide.
-            let label =
-                if rec.method() == crate::reconstruct::Method::Sdnet { "network's mesh" } else { "before refinement" };
+            let label = if rec.guides_refinement() { "network's mesh" } else { "before refinement" };
             rows.push(crate::preview::MeshRow { label, mesh: before, sr: panel(&sketches[1]) });
         }
         let png = crate::preview::preview(&input, &prepared, &rows, &footer).png();
@@ -142,7 +132,7 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &dyn Rec
 impl InferArgs {
     /// The method: `--method`, else `sdnet` with `--model` and `inflate` without.
     pub fn resolved_method(&self) -> Method {
-        self.method.unwrap_or(if self.model.is_some() { Method::Sdnet } else { Method::Inflate })
+        crate::load::method_of(self.method, self.model.as_deref())
     }
 }
 
@@ -159,8 +149,8 @@ pub fn infer_run(args: &InferArgs) -> Result<i32> {
         },
         ..InflateConfig::default()
     };
-    crate::learned::set_backend(args.backend);
-    let rec = crate::refine::load(args.resolved_method(), args.model.as_deref(), &args.refinement, inflation)?;
+    let rec =
+        crate::refine::load(args.resolved_method(), args.model.as_deref(), &args.refinement, inflation, args.backend)?;
     // Drawings are scaled to the training masks' median extent: the model's
     // own record, else the example data's.
     let scfg = SketchConfig {
@@ -303,4 +293,37 @@ pub fn mask_extent_run(shards: &Path, split: Option<&str>) -> Result<i32> {
     let (m, n) = rdsr_formats::measure::mask_extent::shards_median_extent(shards, split)?;
     println!("median mask extent {m} px over {n} samples");
     Ok(0)
+}
+
+/// `rdsr-eval --shards ...`: evaluates, writes every output and prints the
+/// failures and a one-line summary. Exit code 1 when any sample failed.
+pub fn eval_run(args: &crate::eval::EvalArgs) -> Result<i32> {
+    let run = || -> Result<i32> {
+        let outcome = crate::eval::evaluate(args)?;
+        let t = Instant::now();
+        crate::report::write_outputs(args, &outcome)?;
+        for f in &outcome.failed {
+            eprintln!("rdsr-eval: {}: {}", f.key, f.error);
+        }
+        if !args.quiet || !outcome.failed.is_empty() {
+            let n = outcome.results.len();
+            eprintln!(
+                "rdsr-eval: {} on {} ({}): {n} of {} samples evaluated, {} failed, in {:.1} s ({:.1} ms per sample, outputs {:.1} s) -> {}",
+                args.method.name(),
+                args.shards.display(),
+                args.split,
+                outcome.attempted,
+                outcome.failed.len(),
+                outcome.seconds,
+                outcome.seconds * 1e3 / outcome.attempted.max(1) as f64,
+                t.elapsed().as_secs_f64(),
+                args.out.join("report.md").display()
+            );
+        }
+        Ok(if outcome.failed.is_empty() { 0 } else { 1 })
+    };
+    match args.threads {
+        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build()?.install(run),
+        None => run(),
+    }
 }

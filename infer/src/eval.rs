@@ -1,10 +1,10 @@
-//! `rdsr-eval --shards OUT/shards --split test --method inflate|sphere`:
+//! `rdsr-eval --shards OUT/shards --split test --method sdnet|inflate|sphere`:
 //! every sample of a split reconstructed from its sketch and its mask (as
 //! training sees them: the sample's own `mask.png` is the silhouette) and
 //! compared with its ground-truth level mesh placed in the front frame
 //! (`formats::frame::FrontFrame`). Writes `samples.csv`, `failed.csv`,
 //! `report.md`, `eval.json`, a bar plot per metric and a gallery
-//! ([`crate::report`]); `--save-meshes` adds `meshes/<key>.obj` and the ground truth in the same frame, `meshes/<key>.gt.obj`.
+//! ([`crate::report`], from [`crate::cli::eval_run`]); `--save-meshes` adds `meshes/<key>.obj` and the ground truth in the same frame, `meshes/<key>.gt.obj`.
 //!
 //! Per sample:
 //! * **depth map error** and **mask IoU**: the front depth maps of both
@@ -26,7 +26,6 @@ use crate::inflate::InflateConfig;
 use crate::mesh_out::{write_mesh, MeshFormat};
 pub use crate::reconstruct::{sphere_mesh, SPHERE_LEVEL, SPHERE_RADIUS};
 use crate::reconstruct::{Method, Prediction, Reconstruct};
-use crate::report::GalleryRow;
 use crate::sketch_input::Prepared;
 use anyhow::{anyhow, bail, Context, Result};
 use glam::DVec3;
@@ -38,7 +37,7 @@ pub use rdsr_formats::measure::truth::{ground_truth, load_level_meshes, LevelMes
 use rdsr_formats::meta::{Manifest, SampleMeta};
 use rdsr_formats::shard::{DecodedSample, RawSample};
 use rdsr_formats::Mesh;
-use rdsr_train::data::{open_shard, ShardInfo};
+use rdsr_train::data::{open_shard, ShardInfo, Split};
 use rdsr_train::location::{level_meshes, Location};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -191,6 +190,21 @@ pub struct EvalOutcome {
     pub refinement: String,
 }
 
+/// One row of the gallery.
+#[derive(Debug, Clone)]
+pub struct GalleryRow {
+    /// "best", "median" or "worst".
+    pub role: &'static str,
+    pub result: SampleResult,
+    /// The input sketch (255 on lines), or the mask when the sample has none; row-major.
+    pub sketch: Vec<u8>,
+    pub mask: Vec<u8>,
+    pub width: usize,
+    pub height: usize,
+    pub pred: Mesh,
+    pub gt: Mesh,
+}
+
 /// The prediction for a sample, from its sketch and its mask as training
 /// sees them (the sample's own `mask.png` is the silhouette).
 pub fn predict(rec: &dyn Reconstruct, sample: &DecodedSample) -> Result<Prediction> {
@@ -206,7 +220,7 @@ pub fn predict(rec: &dyn Reconstruct, sample: &DecodedSample) -> Result<Predicti
         _ => image::GrayImage::new(sample.width, sample.height),
     };
     let prepared = Prepared::from_dataset(sketch, mask);
-    if rec.method() != Method::Inflate {
+    if !rec.builds_in_front_camera() {
         return rec.reconstruct(&prepared);
     }
     // The inflation's front camera is the dataset's.
@@ -280,33 +294,21 @@ fn shards_root(args: &EvalArgs) -> Result<Location> {
     Location::of_path(&args.shards).map_err(|e| anyhow!(e))
 }
 
-/// The shards of the manifest in `shards` for `split` (and `categories`), in manifest order.
-fn selected_shards(args: &EvalArgs) -> Result<Vec<rdsr_formats::meta::ManifestShard>> {
-    let mloc = shards_root(args)?.join("manifest.json");
-    let mpath = mloc.name();
-    let bytes = mloc.read_all().map_err(|e| {
-        if mloc.is_local() {
-            anyhow!("{e} (run the render stage and `rdsr-render manifest` first)")
-        } else {
-            anyhow!("{e}")
-        }
-    })?;
-    let manifest: Manifest = serde_json::from_slice(&bytes).with_context(|| format!("{}", mpath.display()))?;
-    let mut split: Vec<_> = manifest.shards.into_iter().filter(|s| s.split == args.split).collect();
-    if split.is_empty() {
-        bail!("{}: no shard of split '{}'", mpath.display(), args.split);
+/// The shards of `split` ([`Split::open`]) and `categories` (each must
+/// have one), in manifest order.
+fn selected_shards(args: &EvalArgs) -> Result<Vec<ShardInfo>> {
+    let split = Split::open(&args.shards, &args.split)?;
+    if split.shards.is_empty() {
+        bail!("{}: no shard of split '{}'", shards_root(args)?.join("manifest.json").name().display(), args.split);
     }
-    if !args.categories.is_empty() {
-        for c in &args.categories {
-            if !split.iter().any(|s| &s.category == c) {
-                let mut have: Vec<&str> = split.iter().map(|s| s.category.as_str()).collect();
-                have.dedup();
-                bail!("no shard of category '{c}' in split '{}' (it has: {})", args.split, have.join(", "));
-            }
+    for c in &args.categories {
+        if !split.shards.iter().any(|s| &s.category == c) {
+            let mut have: Vec<&str> = split.shards.iter().map(|s| s.category.as_str()).collect();
+            have.dedup();
+            bail!("no shard of category '{c}' in split '{}' (it has: {})", args.split, have.join(", "));
         }
-        split.retain(|s| args.categories.contains(&s.category));
     }
-    Ok(split)
+    Ok(split.only_categories(&args.categories).shards)
 }
 
 /// A selected sample: its raw members and shard, and its metadata when it parses.
@@ -328,25 +330,17 @@ fn sample_meta(raw: &RawSample) -> Option<SampleMeta> {
 
 /// Reads the selected shards in manifest order (samples kept encoded until
 /// they are evaluated), applying --levels, --every and --limit.
-fn read_samples(
-    args: &EvalArgs,
-    shards: &[rdsr_formats::meta::ManifestShard],
-) -> Vec<std::result::Result<Item, Failed>> {
-    let root = match shards_root(args) {
-        Ok(r) => r,
-        Err(e) => return vec![Err(Failed { key: args.shards.display().to_string(), error: e.to_string() })],
-    };
+fn read_samples(args: &EvalArgs, shards: &[ShardInfo]) -> Vec<std::result::Result<Item, Failed>> {
     let raw: Vec<(PathBuf, std::result::Result<Vec<RawSample>, String>)> = shards
         .par_iter()
-        .map(|s| {
-            let info = ShardInfo::of(&root, s);
+        .map(|info| {
             // The error without the shard's path, which is the failure's key.
             let what = |e: rdsr_formats::shard::ShardError| match e.key {
                 Some(k) => format!("sample {k}: {}", e.what),
                 None => e.what,
             };
-            let r = open_shard(&info, !args.no_verify).map_err(what);
-            (info.path, r)
+            let r = open_shard(info, !args.no_verify).map_err(what);
+            (info.path.clone(), r)
         })
         .collect();
     let mut out = Vec::new();
@@ -399,7 +393,9 @@ pub fn gallery_picks(results: &[SampleResult]) -> Vec<(&'static str, usize)> {
 
 /// Runs the evaluation and returns what it found (writes only `--save-meshes`' meshes).
 pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
-    let rec = crate::refine::load(args.method, args.model.as_deref(), &args.refinement(), InflateConfig::default())?;
+    let backend = rdsr_train::backend::Backend::Flex;
+    let rec =
+        crate::refine::load(args.method, args.model.as_deref(), &args.refinement(), InflateConfig::default(), backend)?;
     if args.points == 0 {
         bail!("--points must be at least 1");
     }
@@ -486,37 +482,4 @@ pub fn evaluate(args: &EvalArgs) -> Result<EvalOutcome> {
     let (refine_steps, seconds) = (rec.refine_steps(), start.elapsed().as_secs_f64());
     let refinement = rec.refinement();
     Ok(EvalOutcome { results, failed, attempted, gallery, seconds, refine_steps, refinement })
-}
-
-/// `rdsr-eval --shards ...`: evaluates, writes every output and prints the
-/// failures and a one-line summary. Exit code 1 when any sample failed.
-pub fn eval_run(args: &EvalArgs) -> Result<i32> {
-    let run = || -> Result<i32> {
-        let outcome = evaluate(args)?;
-        let t = Instant::now();
-        crate::report::write_outputs(args, &outcome)?;
-        for f in &outcome.failed {
-            eprintln!("rdsr-eval: {}: {}", f.key, f.error);
-        }
-        if !args.quiet || !outcome.failed.is_empty() {
-            let n = outcome.results.len();
-            eprintln!(
-                "rdsr-eval: {} on {} ({}): {n} of {} samples evaluated, {} failed, in {:.1} s ({:.1} ms per sample, outputs {:.1} s) -> {}",
-                args.method.name(),
-                args.shards.display(),
-                args.split,
-                outcome.attempted,
-                outcome.failed.len(),
-                outcome.seconds,
-                outcome.seconds * 1e3 / outcome.attempted.max(1) as f64,
-                t.elapsed().as_secs_f64(),
-                args.out.join("report.md").display()
-            );
-        }
-        Ok(if outcome.failed.is_empty() { 0 } else { 1 })
-    };
-    match args.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build()?.install(run),
-        None => run(),
-    }
 }

@@ -1,6 +1,7 @@
 //! `--method sdnet`: the mesh generator of an `rdsr-train sd` run folder
 //! or a shipped model (SD-Net + DM-Net, its newest checkpoint) on a sketch
-//! in the dataset's form, on the CPU (or `rdsr-infer --backend`'s GPU). Its
+//! in the dataset's form, on the backend its loader names (`rdsr-infer
+//! --backend`: the CPU or a GPU). Its
 //! run folder also says how large the training masks were (their median
 //! extent), which the sketch preprocessing scales to.
 
@@ -8,6 +9,8 @@ use crate::reconstruct::{Method, Prediction, Reconstruct};
 use crate::sketch_input::Prepared;
 use anyhow::{Context as _, Result};
 use rdsr_formats::Mesh;
+use rdsr_train::backend::Backend;
+use rdsr_train::refine::{NoSketch, SrSketch};
 use rdsr_train::tasks::sd::infer::{load_run, SdRun};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -22,20 +25,12 @@ pub struct Learned {
     pub resolution: usize,
 }
 
-/// The backend the networks are loaded on: `flex` unless [`set_backend`] said.
-static BACKEND: std::sync::OnceLock<rdsr_train::backend::Backend> = std::sync::OnceLock::new();
-
-/// Loads the models of this process on `backend` (`rdsr-infer --backend`;
-/// the first call wins). Refinement stays on the CPU.
-pub fn set_backend(backend: rdsr_train::backend::Backend) {
-    let _ = BACKEND.set(backend);
-}
-
 impl Learned {
-    /// Loads `dir`; a missing folder, a folder that is not an `rdsr-train sd`
-    /// run, or one made by another version is an error naming it.
-    pub fn load(dir: &Path) -> Result<Self> {
-        let device = BACKEND.get().copied().unwrap_or_default().device();
+    /// Loads `dir` with its networks on `backend` (refinement stays on the
+    /// CPU); a missing folder, a folder that is not an `rdsr-train sd` run,
+    /// or one made by another version is an error naming it.
+    pub fn load(dir: &Path, backend: Backend) -> Result<Self> {
+        let device = backend.device();
         let run = load_run(dir, &device).with_context(|| format!("--model {}", dir.display()))?;
         Ok(Self {
             median_extent: run.median_extent,
@@ -57,6 +52,12 @@ impl Reconstruct for Learned {
     fn method(&self) -> Method {
         Method::Sdnet
     }
+    fn label(&self) -> &'static str {
+        "SD-Net"
+    }
+    fn guides_refinement(&self) -> bool {
+        true
+    }
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
         let size = input.sketch.width() as usize;
         let r = self.run().reconstruct(input.sketch.as_raw(), input.mask.as_raw(), size)?;
@@ -77,7 +78,8 @@ impl Reconstruct for Learned {
     fn sr_run(&self) -> Option<PathBuf> {
         self.run().sr_run.clone()
     }
-    fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
-        self.run().sketch_of(&mesh.positions).map(|v| (v, self.resolution))
+    fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<SrSketch, NoSketch> {
+        let values = self.run().sketch_of(&mesh.positions).map_err(NoSketch)?;
+        Ok(SrSketch { values, resolution: self.resolution })
     }
 }

@@ -14,6 +14,7 @@ pub mod front;
 pub mod glb;
 pub mod inflate;
 pub mod learned;
+pub mod load;
 pub mod mesh_out;
 pub mod outline;
 pub mod preview;

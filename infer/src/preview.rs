@@ -13,6 +13,7 @@ use image::RgbImage;
 use rdsr_formats::font::{text_height, text_width};
 use rdsr_formats::picture::{picture, Draw};
 use rdsr_formats::Mesh;
+use rdsr_train::refine::SrSketch;
 
 /// Side of a panel in pixels (the 128x128 renders at 2x).
 pub const PANEL: usize = 256;
@@ -85,8 +86,8 @@ fn srnet_panel(why: &str) -> RgbImage {
 }
 
 /// What the SR-Net panel shows: SR-Net's sketch of the mesh's normal map
-/// (`r x r` in [0, 1]) or why there is none.
-pub type SrPanel<'a> = std::result::Result<(&'a [f32], usize), &'a str>;
+/// or why there is none.
+pub type SrPanel<'a> = std::result::Result<&'a SrSketch, &'a str>;
 
 /// One row of mesh panels: the mesh shaded from four views and SR-Net's
 /// sketch of it.
@@ -138,7 +139,7 @@ pub fn preview(input: &image::DynamicImage, prepared: &Prepared, rows: &[MeshRow
             panels.push((2 + k, format!("{}: {name}", r.label), p));
         }
         let sr = match r.sr {
-            Ok((v, res)) => sketch_probabilities_panel(v, res),
+            Ok(s) => sketch_probabilities_panel(&s.values, s.resolution),
             Err(why) => srnet_panel(why),
         };
         panels.push((6, format!("{}: sr-net sketch", r.label), sr));

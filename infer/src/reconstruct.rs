@@ -1,16 +1,17 @@
 //! The one sketch-to-mesh path of `rdsr-infer` and `rdsr-eval`: a
-//! [`Method`] names how a drawing becomes a mesh, [`Method::load`] gives
+//! [`Method`] names how a drawing becomes a mesh, [`crate::load`] gives
 //! its [`Reconstruct`] (the Poisson inflation, the template sphere or a
-//! trained model), and every reconstruction comes back as a
-//! [`Prediction`]. Refinement ([`crate::refine`]) wraps any of them.
+//! trained model, [`crate::learned`]), and every reconstruction comes back
+//! as a [`Prediction`]. Refinement ([`crate::refine`]) wraps any of them.
+//! What a caller needs to know of a method is asked of the trait (its
+//! label, whether it guides refinement, ...), never by comparing methods.
 
 use crate::inflate::{inflate, InflateConfig};
-use crate::learned::Learned;
 use crate::sketch_input::Prepared;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use glam::DVec3;
 use rdsr_formats::Mesh;
-use std::path::Path;
+use rdsr_train::refine::{NoSketch, SrSketch};
 
 /// How a sketch becomes a mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -42,17 +43,13 @@ impl Method {
         }
     }
 
-    /// The reconstructor of this method: `model` (a run folder) is loaded
-    /// for `sdnet`; `sdnet` without a model, and a model with another
-    /// method, are refused. `inflation` configures `inflate`.
-    pub fn load(self, model: Option<&Path>, inflation: InflateConfig) -> Result<Box<dyn Reconstruct>> {
-        Ok(match (self, model) {
-            (Method::Sdnet, Some(m)) => Box::new(Learned::load(m)?),
-            (Method::Sdnet, None) => bail!("--method sdnet needs --model <an rdsr-train sd run folder>"),
-            (_, Some(_)) => bail!("--model is only used with --method sdnet"),
-            (Method::Inflate, None) => Box::new(Inflation(inflation)),
-            (Method::Sphere, None) => Box::new(Sphere),
-        })
+    /// The steps of `--refine` when it is not given:
+    /// [`rdsr_train::refine::DEFAULT_STEPS`] for a learned model, none for the baselines.
+    pub fn default_refine_steps(self) -> usize {
+        match self {
+            Method::Sdnet => rdsr_train::refine::DEFAULT_STEPS,
+            Method::Inflate | Method::Sphere => 0,
+        }
     }
 }
 
@@ -81,8 +78,21 @@ pub struct Options<'a> {
 /// A way to turn a prepared drawing into a mesh. Implementations are
 /// shared by evaluation threads.
 pub trait Reconstruct: Send + Sync {
-    /// The method it implements.
+    /// The method it implements (its name, the served method's key).
     fn method(&self) -> Method;
+    /// What it is called in messages ("inflation", "SD-Net", "sphere").
+    fn label(&self) -> &'static str;
+    /// Whether its mesh knows the unseen views, so that refinement starts
+    /// from the drawing's inflation with this mesh as the guide (a learned
+    /// model's); the baselines are refined from themselves.
+    fn guides_refinement(&self) -> bool {
+        false
+    }
+    /// Whether its mesh is built through [`crate::front`]'s camera (the
+    /// inflation), so that a dataset sample's front camera must be that one.
+    fn builds_in_front_camera(&self) -> bool {
+        false
+    }
     /// The mesh of `input` (its sketch and silhouette, 128x128).
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction>;
     /// The mesh of `input` as `options` say; only refinement reads them.
@@ -98,10 +108,9 @@ pub trait Reconstruct: Send + Sync {
     fn target_extent(&self) -> Option<f64> {
         None
     }
-    /// SR-Net's sketch (`r x r` in [0, 1], with `r`) of a mesh's front
-    /// normal map, or why there is none.
-    fn sketch_of(&self, _mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
-        Err("needs a trained model: --method sdnet --model RUN".to_string())
+    /// SR-Net's sketch of a mesh's front normal map, or why there is none.
+    fn sketch_of(&self, _mesh: &Mesh) -> std::result::Result<SrSketch, NoSketch> {
+        Err(NoSketch("needs a trained model: --method sdnet --model RUN".to_string()))
     }
     /// The SR-Net run folder it draws with (a learned model's), if any.
     fn sr_run(&self) -> Option<std::path::PathBuf> {
@@ -124,6 +133,12 @@ pub struct Inflation(pub InflateConfig);
 impl Reconstruct for Inflation {
     fn method(&self) -> Method {
         Method::Inflate
+    }
+    fn label(&self) -> &'static str {
+        "inflation"
+    }
+    fn builds_in_front_camera(&self) -> bool {
+        true
     }
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
         let i = inflate(&input.mask, &self.0)?;
@@ -158,6 +173,9 @@ pub struct Sphere;
 impl Reconstruct for Sphere {
     fn method(&self) -> Method {
         Method::Sphere
+    }
+    fn label(&self) -> &'static str {
+        "sphere"
     }
     fn reconstruct(&self, _input: &Prepared) -> Result<Prediction> {
         let (mesh, normals) = sphere_mesh();

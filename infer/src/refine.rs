@@ -8,7 +8,7 @@ use crate::reconstruct::{Method, Options, Prediction, Reconstruct};
 use crate::sketch_input::Prepared;
 use anyhow::{Context as _, Result};
 use rdsr_formats::Mesh;
-use rdsr_train::refine::{RefineConfig, Refiner, Run, Start};
+use rdsr_train::refine::{NoSketch, RefineConfig, Refiner, Run, SrSketch, Start};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -18,15 +18,6 @@ pub struct Refined {
     refiner: Arc<Refiner>,
     /// The inflation whose front normals are the normal prior's target.
     inflation: crate::inflate::InflateConfig,
-}
-
-/// The steps of `--refine` when it is not given: [`rdsr_train::refine::DEFAULT_STEPS`]
-/// for a learned model, none for the baselines.
-pub fn default_steps(method: Method) -> usize {
-    match method {
-        Method::Sdnet => rdsr_train::refine::DEFAULT_STEPS,
-        Method::Inflate | Method::Sphere => 0,
-    }
 }
 
 /// The refinement options of `rdsr-infer` (flattened into its arguments).
@@ -49,31 +40,33 @@ pub struct RefineArgs {
     pub sr: Option<PathBuf>,
 }
 
-/// The reconstructor of `method` (see [`Method::load`]) refined as `args`
-/// say (by default [`default_steps`]).
+/// The reconstructor of `method` ([`crate::load::load`], a model on
+/// `backend`) refined as `args` say (by default
+/// [`Method::default_refine_steps`]).
 pub fn load(
     method: Method,
     model: Option<&Path>,
     args: &RefineArgs,
     inflation: crate::inflate::InflateConfig,
+    backend: rdsr_train::backend::Backend,
 ) -> Result<Box<dyn Reconstruct>> {
     let config = config(method, args)?;
     if args.sr.is_some() && config.steps == 0 {
         anyhow::bail!("--sr is the SR-Net of refinement: give --refine N (N > 0) with it");
     }
-    wrap(method.load(model, inflation.clone())?, config, args.sr.as_deref(), inflation)
+    wrap(crate::load::load(method, model, inflation.clone(), backend)?, config, args.sr.as_deref(), inflation)
 }
 
 /// The refinement `args` ask of `method`: `--refine-config`'s file (else
 /// the defaults) with its steps replaced by `--refine N` when given, and by
-/// [`default_steps`] when neither the flag nor a file says.
+/// [`Method::default_refine_steps`] when neither the flag nor a file says.
 pub fn config(method: Method, args: &RefineArgs) -> Result<RefineConfig> {
     let (steps, config) = match &args.refine_config {
         Some(p) => {
             let c = RefineConfig::read(p)?;
             (c.steps, c)
         }
-        None => (default_steps(method), RefineConfig::default()),
+        None => (method.default_refine_steps(), RefineConfig::default()),
     };
     Ok(RefineConfig { steps: args.refine.unwrap_or(steps), ..config })
 }
@@ -106,17 +99,18 @@ pub fn refinable(
     Box::new(Refined { inner: rec, refiner, inflation })
 }
 
-impl Refined {
-    /// Whether the reconstruction is a learned model's, whose mesh knows
-    /// the unseen views and guides refinement; the baselines' do not.
-    fn learned(&self) -> bool {
-        self.inner.method() == Method::Sdnet
-    }
-}
-
 impl Reconstruct for Refined {
     fn method(&self) -> Method {
         self.inner.method()
+    }
+    fn label(&self) -> &'static str {
+        self.inner.label()
+    }
+    fn guides_refinement(&self) -> bool {
+        self.inner.guides_refinement()
+    }
+    fn builds_in_front_camera(&self) -> bool {
+        self.inner.builds_in_front_camera()
     }
     fn reconstruct(&self, input: &Prepared) -> Result<Prediction> {
         self.reconstruct_with(input, &Options::default())
@@ -129,7 +123,7 @@ impl Reconstruct for Refined {
         }
         let size = input.mask.width() as usize;
         let config = &self.refiner.config;
-        let learned = self.learned();
+        let learned = self.inner.guides_refinement();
         let from_inflation = learned && config.start == Start::Inflation;
         let inflated = match self.refiner.uses_normal_prior() || from_inflation {
             true => Some(crate::inflate::inflate(&input.mask, &self.inflation)?),
@@ -161,7 +155,7 @@ impl Reconstruct for Refined {
         self.inner.target_extent()
     }
     /// The refinement's own SR-Net draws any mesh (the inflation refined with `--sr` too).
-    fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<(Vec<f32>, usize), String> {
+    fn sketch_of(&self, mesh: &Mesh) -> std::result::Result<SrSketch, NoSketch> {
         if self.refiner.uses_sketch() {
             self.refiner.sketch_of(&mesh.positions, &mesh.faces)
         } else {
@@ -176,7 +170,7 @@ impl Reconstruct for Refined {
     }
     fn refinement(&self) -> String {
         let c = &self.refiner.config;
-        let learned = self.learned();
+        let learned = self.inner.guides_refinement();
         let mut s = match (learned, c.start) {
             (true, Start::Inflation) => format!("{} Adam steps on the drawing's inflation", c.steps),
             _ => format!("{} Adam steps on the {} mesh", c.steps, self.inner.method().name()),

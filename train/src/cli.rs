@@ -302,109 +302,111 @@ pub enum SrAction {
 /// Runs the command line; returns the exit code.
 pub fn main_with(cli: Cli) -> Result<i32> {
     match cli.command {
-        Command::Sd(a) => {
-            let mut config = crate::tasks::sd::SdConfig::read(&a.config)?;
-            if let Some(v) = a.variant {
-                config.loss.variant = v;
-            }
-            a.run.schedule(&mut config.train);
-            config.validate().map_err(|e| anyhow!("{}: {e}", a.config.display()))?;
-            let o = crate::tasks::sd::SdOptions {
-                config,
-                sr_run: a.sr,
-                run: RunOptions { categories: a.categories, ..a.run.options(&a.shards, &a.out) },
-            };
-            println!("{}", crate::tasks::sd::train(&o)?.line());
-            Ok(0)
-        }
+        Command::Sd(a) => train_sd(a)?,
         Command::SdBench { config, sr_config, batch, steps, backend } => {
             let cfg = crate::tasks::sd::SdConfig::read(&config)?;
             let sr = SrConfig::read(&sr_config)?.model;
             println!("{}", serde_json::to_string_pretty(&crate::bench::sd_run(&cfg, &sr, batch, steps, backend)?)?);
-            Ok(0)
         }
-        Command::Orchestrator { port } => {
-            crate::engine::parallel::orchestrator(port)?;
-            Ok(0)
-        }
-        Command::Template { level, radius, out } => {
-            let t = crate::template::Template::icosphere(level, radius);
-            let mesh = rdsr_formats::Mesh::new(
-                t.positions.iter().map(|p| glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect(),
-                t.faces.clone(),
-            );
-            let mut obj = Vec::new();
-            rdsr_formats::obj::write_obj(&mesh, &mut obj)?;
-            rdsr_formats::atomic::write_atomic(&out, &obj).map_err(|e| anyhow!("{}: {e}", out.display()))?;
-            Ok(0)
-        }
+        Command::Orchestrator { port } => crate::engine::parallel::orchestrator(port)?,
+        Command::Template { level, radius, out } => template(level, radius, &out)?,
         Command::Terms { obj, level, radius } => {
-            let report = crate::losses::regular::terms_of_file(&obj, level, radius)?;
+            let report = crate::mesh_terms::terms_of_file(&obj, level, radius)?;
             println!("{}", serde_json::to_string(&report)?);
-            Ok(0)
         }
-        Command::Fit(a) => {
-            let mut o = crate::fit::FitOptions::new(a.shards, a.key, a.out);
-            o.steps = a.steps;
-            o.learning_rate = a.lr;
-            o.soft.silhouette = a.silhouette.into();
-            o.soft.sigma = a.sigma;
-            o.soft.eps = a.eps;
-            o.backend = a.backend;
-            o.quiet = a.quiet;
-            let s = crate::fit::fit(&o)?;
-            println!(
-                "fit {}: {} steps, six-view IoU of the hard silhouettes {:.3} -> {:.3}, {:.1}% of the target's pixels, loss {:.4}, {:.1} ms per step (median) -> {}",
-                o.key,
-                s.steps,
-                s.first_iou,
-                s.final_iou,
-                100.0 * s.pixel_ratio,
-                s.final_loss,
-                s.median_step_ms,
-                o.out.display()
-            );
-            Ok(0)
+        Command::Fit(a) => fit(a)?,
+        Command::Sr(SrCommand { action: Some(action), .. }) => sr_action(action)?,
+        Command::Sr(SrCommand { action: None, train: a }) => train_sr(a)?,
+    }
+    Ok(0)
+}
+
+/// `rdsr-train sd`: the mesh generator, with the variant and schedule of the command line.
+fn train_sd(a: SdArgs) -> Result<()> {
+    let mut config = crate::tasks::sd::SdConfig::read(&a.config)?;
+    if let Some(v) = a.variant {
+        config.loss.variant = v;
+    }
+    a.run.schedule(&mut config.train);
+    config.validate().map_err(|e| anyhow!("{}: {e}", a.config.display()))?;
+    let o = crate::tasks::sd::SdOptions {
+        config,
+        sr_run: a.sr,
+        run: RunOptions { categories: a.categories, ..a.run.options(&a.shards, &a.out) },
+    };
+    println!("{}", crate::tasks::sd::train(&o)?.line());
+    Ok(())
+}
+
+/// `rdsr-train template`: the template icosphere as an OBJ file.
+fn template(level: u32, radius: f64, out: &std::path::Path) -> Result<()> {
+    let t = crate::template::Template::icosphere(level, radius);
+    let mesh = rdsr_formats::Mesh::new(
+        t.positions.iter().map(|p| glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect(),
+        t.faces.clone(),
+    );
+    let mut obj = Vec::new();
+    rdsr_formats::obj::write_obj(&mesh, &mut obj)?;
+    rdsr_formats::atomic::write_atomic(out, &obj).map_err(|e| anyhow!("{}: {e}", out.display()))?;
+    Ok(())
+}
+
+/// `rdsr-train fit`: the template fitted to one sample's six silhouettes, with a summary line.
+fn fit(a: FitArgs) -> Result<()> {
+    let mut o = crate::fit::FitOptions::new(a.shards, a.key, a.out);
+    o.steps = a.steps;
+    o.learning_rate = a.lr;
+    o.soft.silhouette = a.silhouette.into();
+    o.soft.sigma = a.sigma;
+    o.soft.eps = a.eps;
+    o.backend = a.backend;
+    o.quiet = a.quiet;
+    let s = crate::fit::fit(&o)?;
+    println!(
+        "fit {}: {} steps, six-view IoU of the hard silhouettes {:.3} -> {:.3}, {:.1}% of the target's pixels, loss {:.4}, {:.1} ms per step (median) -> {}",
+        o.key,
+        s.steps,
+        s.first_iou,
+        s.final_iou,
+        100.0 * s.pixel_ratio,
+        s.final_loss,
+        s.median_step_ms,
+        o.out.display()
+    );
+    Ok(())
+}
+
+/// `rdsr-train sr predict` and `rdsr-train sr bench`.
+fn sr_action(action: SrAction) -> Result<()> {
+    match action {
+        SrAction::Predict { run, normal, out, silhouette, binary, backend } => {
+            crate::tasks::sr::infer::predict(&run, &normal, &out, silhouette.as_deref(), binary, backend)?;
         }
-        Command::Sr(SrCommand { action: Some(action), .. }) => match action {
-            SrAction::Predict { run, normal, out, silhouette, binary, backend } => {
-                crate::tasks::sr::infer::predict(&run, &normal, &out, silhouette.as_deref(), binary, backend)?;
-                Ok(0)
-            }
-            SrAction::Bench { config, batch, steps, perceptual_steps, inference_runs, shards, backend } => {
-                let model = match config {
-                    Some(c) => SrConfig::read(&c)?.model,
-                    None => SrModelConfig::paper(),
-                };
-                let o = crate::bench::BenchOptions {
-                    model,
-                    batch,
-                    steps,
-                    perceptual_steps,
-                    inference_runs,
-                    shards,
-                    backend,
-                };
-                println!("{}", serde_json::to_string_pretty(&crate::bench::run(&o)?)?);
-                Ok(0)
-            }
-        },
-        Command::Sr(SrCommand { action: None, train: a }) => {
-            let need = |v: Option<PathBuf>, name: &str| v.ok_or_else(|| anyhow!("rdsr-train sr needs --{name}"));
-            let config_path = need(a.config, "config")?;
-            let mut config = SrConfig::read(&config_path)?;
-            if let Some(v) = a.vgg {
-                config.loss.vgg_weights = v;
-            }
-            a.run.schedule(&mut config.train);
-            config.validate().map_err(|e| anyhow!("{}: {e}", config_path.display()))?;
-            let o = crate::tasks::sr::TrainOptions {
-                config,
-                run: a.run.options(&need(a.shards, "shards")?, &need(a.out, "out")?),
+        SrAction::Bench { config, batch, steps, perceptual_steps, inference_runs, shards, backend } => {
+            let model = match config {
+                Some(c) => SrConfig::read(&c)?.model,
+                None => SrModelConfig::paper(),
             };
-            let summary = crate::tasks::sr::train(&o)?;
-            println!("{}", summary.line());
-            Ok(0)
+            let o =
+                crate::bench::BenchOptions { model, batch, steps, perceptual_steps, inference_runs, shards, backend };
+            println!("{}", serde_json::to_string_pretty(&crate::bench::run(&o)?)?);
         }
     }
+    Ok(())
+}
+
+/// `rdsr-train sr`: trains SR-Net, with the weights and schedule of the command line.
+fn train_sr(a: SrTrainArgs) -> Result<()> {
+    let need = |v: Option<PathBuf>, name: &str| v.ok_or_else(|| anyhow!("rdsr-train sr needs --{name}"));
+    let config_path = need(a.config, "config")?;
+    let mut config = SrConfig::read(&config_path)?;
+    if let Some(v) = a.vgg {
+        config.loss.vgg_weights = v;
+    }
+    a.run.schedule(&mut config.train);
+    config.validate().map_err(|e| anyhow!("{}: {e}", config_path.display()))?;
+    let o =
+        crate::tasks::sr::TrainOptions { config, run: a.run.options(&need(a.shards, "shards")?, &need(a.out, "out")?) };
+    println!("{}", crate::tasks::sr::train(&o)?.line());
+    Ok(())
 }

@@ -9,7 +9,7 @@
 //! differentiable image.
 
 use crate::backend::Backend;
-use crate::engine::{points, to_host};
+use crate::host::{points, to_host};
 use crate::render::Renderer;
 use crate::template::Template;
 use anyhow::{anyhow, bail, Context, Result};

@@ -1,4 +1,4 @@
-//! Test-time refinement (issue 16, part 3; DESIGN.md section 6): a
+//! Test-time refinement (DESIGN.md section 6): a
 //! predicted mesh's vertices moved by Adam against what is known at
 //! inference, the front view alone. The terms are those of training
 //! (Eq. 6-14) restricted to that view:
@@ -29,8 +29,8 @@
 //! Sketch2Mesh (Guillard et al. 2021) refines against silhouettes alone;
 //! the learned sketch renderer is what adds the inner strokes.
 
-use crate::engine::{points, to_host};
 use crate::fit::Offsets;
+use crate::host::{points, positions_tensor, to_host, xyz};
 use crate::losses::regular::{edge_length2, laplacian_l1, normal_consistency};
 use crate::losses::sd::{
     inner_mask, mask_tensor, masked_l1, masked_l1_image_mean, relative_depth_l1, weighted_iou_loss,
@@ -38,14 +38,13 @@ use crate::losses::sd::{
 use crate::losses::sr::channel;
 use crate::nets::unet::{SrNet, SKETCH};
 use crate::render::{vertex_normals, Renderer};
-use crate::tasks::sd::{CAMERA_DISTANCE, FOV_Y_DEG};
-use crate::template::Template;
+use crate::template::{Template, TemplateTensors};
 use anyhow::{anyhow, bail, Result};
 use burn::module::{Module, Param};
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::{Device, Tensor, TensorData};
 use glam::DVec3;
-use rdsr_formats::frame::six_cameras;
+use rdsr_formats::frame::frame_cameras;
 use rdsr_npr::render::silhouette::SilhouetteConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -189,6 +188,20 @@ pub struct Run<'a> {
     pub progress: Option<&'a (dyn Fn(usize, usize) -> bool + Sync)>,
 }
 
+/// SR-Net's sketch of a mesh's front normal map: `resolution x resolution`
+/// values in [0, 1], row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SrSketch {
+    pub values: Vec<f32>,
+    pub resolution: usize,
+}
+
+/// Why there is no SR-Net sketch of a mesh, in words (the preview's and
+/// the page's note beside the mesh).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct NoSketch(pub String);
+
 /// A refinement stopped by its progress callback.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("cancelled")]
@@ -237,10 +250,10 @@ impl Refiner {
 
     /// The frozen SR-Net's sketch (`r x r` in [0, 1], SR-Net's resolution)
     /// of any mesh's front normal map (in the front frame), or why there is none.
-    pub fn sketch_of(&self, positions: &[DVec3], faces: &[[u32; 3]]) -> std::result::Result<(Vec<f32>, usize), String> {
-        let s = self.sketcher.as_ref().ok_or("refinement has no SR-Net (--sr RUN)")?;
+    pub fn sketch_of(&self, positions: &[DVec3], faces: &[[u32; 3]]) -> std::result::Result<SrSketch, NoSketch> {
+        let s = self.sketcher.as_ref().ok_or_else(|| NoSketch("refinement has no SR-Net (--sr RUN)".into()))?;
         let front = front_camera(s.resolution);
-        let err = |e: anyhow::Error| e.to_string();
+        let err = |e: anyhow::Error| NoSketch(e.to_string());
         let renderer = Renderer::new(
             positions.len(),
             faces.to_vec(),
@@ -251,7 +264,8 @@ impl Refiner {
         )
         .map_err(err)?;
         let f = renderer.front(positions_tensor(positions, &self.device)).map_err(err)?;
-        Ok((to_host(channel(&s.net.forward(f.normal), SKETCH)).map_err(err)?, s.resolution))
+        let values = to_host(channel(&s.net.forward(f.normal), SKETCH)).map_err(err)?;
+        Ok(SrSketch { values, resolution: s.resolution })
     }
 
     /// Whether the normal prior is on (a prior mesh is wanted).
@@ -272,9 +286,8 @@ impl Refiner {
         run: &Run<'_>,
     ) -> Result<Refined> {
         let c = &RefineConfig { steps: run.steps.unwrap_or(self.config.steps), ..self.config.clone() };
-        let prior = run.prior;
-        let rs = c.silhouette_resolution;
-        let rk = self.sketcher.as_ref().map_or(rs, |s| s.resolution);
+        let (rs, rk) =
+            (c.silhouette_resolution, self.sketcher.as_ref().map_or(c.silhouette_resolution, |s| s.resolution));
         if sketch.len() != size * size || mask.len() != size * size {
             bail!("the sketch and mask must be {size}x{size}");
         }
@@ -282,6 +295,44 @@ impl Refiner {
             bail!("the input's {size}x{size} is not a multiple of the refinement's {rs}x{rs} or SR-Net's {rk}x{rk}");
         }
         let template = Template::from_mesh(positions, faces).map_err(|e| anyhow!("refinement: {e}"))?;
+        let t = self.targets(c, &template, Drawing { sketch, mask, size }, run)?;
+        let ad = &self.device;
+        let mut model = Offsets { delta: Param::from_tensor(Tensor::zeros([1, template.vertex_count(), 3], ad)) };
+        let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
+        let mut losses = Vec::with_capacity(c.steps + 1);
+        for step in 0..=c.steps {
+            let loss = self.loss(c, &t, &model)?;
+            let value = loss.clone().into_scalar::<f32>() as f64;
+            if !value.is_finite() {
+                bail!("refinement: the loss is {value} at step {step}");
+            }
+            losses.push(value);
+            if let Some(progress) = run.progress {
+                if !progress(step, c.steps) {
+                    return Err(Cancelled.into());
+                }
+            }
+            if step == c.steps {
+                break;
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(c.learning_rate, model, grads);
+        }
+        let verts = t.base + model.delta.val();
+        let normals = vertex_normals(verts.clone(), &t.topo.corners);
+        Ok(Refined { positions: points(&to_host(verts)?), normals: points(&to_host(normals)?), losses })
+    }
+
+    /// Everything a refinement compares the mesh with, rendered once before
+    /// its steps: the drawing's mask and sketch at the renderers'
+    /// resolutions, the normal prior's and the guide's front maps, and the
+    /// guide's hard silhouettes in the five unseen views (the drawing's
+    /// size was checked by [`Self::refine`]).
+    fn targets(&self, c: &RefineConfig, template: &Template, drawing: Drawing<'_>, run: &Run<'_>) -> Result<Targets> {
+        let Drawing { sketch, mask, size } = drawing;
+        let prior = run.prior;
+        let rs = c.silhouette_resolution;
+        let rk = self.sketcher.as_ref().map_or(rs, |s| s.resolution);
         let ad = &self.device;
         let nv = template.vertex_count();
         let soft = SilhouetteConfig::default();
@@ -319,7 +370,7 @@ impl Refiner {
                 if rv == 0 {
                     bail!("views_resolution must be > 0");
                 }
-                let cams = six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, rv as u32, rv as u32)[1..].to_vec();
+                let cams = frame_cameras(rv as u32)[1..].to_vec();
                 let guide = Renderer::new(gp.len(), gf.to_vec(), &cams, &cams[0], soft, ad)?;
                 let hard: Vec<f32> = guide.hard_silhouettes(&xyz(gp), 1)?.iter().map(|&h| h as u8 as f32).collect();
                 let target = Tensor::from_data(TensorData::new(hard, [1, cams.len(), rv, rv]), ad);
@@ -343,86 +394,108 @@ impl Refiner {
             true => Some(Renderer::new(nv, template.faces.clone(), &[front_camera(rp)], &front_camera(rp), soft, ad)?),
             false => None,
         };
-        let mut model = Offsets { delta: Param::from_tensor(Tensor::zeros([1, nv, 3], ad)) };
-        let mut optim = AdamConfig::new().with_epsilon(1e-8).init();
-        let mut losses = Vec::with_capacity(c.steps + 1);
-        for step in 0..=c.steps {
-            let verts = base.clone() + model.delta.val();
-            let sil = renderer.silhouettes(verts.clone())?;
-            let mut loss = weighted_iou_loss(sil, target_mask.clone(), None).mul_scalar(c.silhouette_weight);
-            // One front render serves the sketch term and a prior at SR-Net's resolution.
-            let shared = self.sketcher.is_some() || (at_rp && rp == rk);
-            let front = if shared { Some(renderer.front(verts.clone())?) } else { None };
-            if let (Some(s), Some((target, inner)), Some(f)) = (&self.sketcher, &sketch_target, &front) {
-                let r = s.resolution;
-                // m': both masks eroded by a pixel (Eq. 9), as in training.
-                let own = inner_mask(&to_host(f.mask.clone())?, r);
-                let m: Vec<f32> = inner.iter().zip(&own).map(|(a, b)| a * b).collect();
-                let drawn = channel(&s.net.forward(f.normal.clone()), SKETCH);
-                let term = masked_l1_image_mean(drawn, target.clone(), mask_tensor(m, 1, r, ad));
-                loss = loss + term.mul_scalar(c.sketch_weight);
-            }
-            let fp = match (&own_front, &front) {
-                (Some(own), _) => Some(own.front(verts.clone())?),
-                (None, Some(f)) if at_rp => Some(f.clone()),
-                _ => None,
-            };
-            let own_mask = match &fp {
-                Some(f) => to_host(f.mask.clone())?,
-                None => Vec::new(),
-            };
-            if let (Some((target, both)), Some(f)) = (&normal_prior, &fp) {
-                let m: Vec<f32> = both.iter().zip(&own_mask).map(|(a, b)| a * b).collect();
-                let term = masked_l1(f.normal.clone(), target.clone(), mask_tensor(m, 1, rp, ad));
-                loss = loss + term.mul_scalar(c.normal_prior_weight);
-            }
-            if let (Some((target, both)), Some(f)) = (&depth_guide, &fp) {
-                let m = mask_tensor(both.iter().zip(&own_mask).map(|(a, b)| a * b).collect(), 1, rp, ad);
-                let term = relative_depth_l1(f.depth.clone(), target.clone(), m);
-                loss = loss + term.mul_scalar(c.depth_weight);
-            }
-            if let Some((own, target)) = &unseen {
-                let term = weighted_iou_loss(own.silhouettes(verts.clone())?, target.clone(), None);
-                loss = loss + term.mul_scalar(c.views_weight);
-            }
-            let smooth = if c.regularise_displacement { model.delta.val() } else { verts.clone() };
-            loss = loss
-                + laplacian_l1(&topo, smooth.clone()).mul_scalar(c.laplacian_weight)
-                + edge_length2(&topo, smooth).mul_scalar(c.edge_weight)
-                + normal_consistency(&topo, verts).mul_scalar(c.normal_weight);
-            let value = loss.clone().into_scalar::<f32>() as f64;
-            if !value.is_finite() {
-                bail!("refinement: the loss is {value} at step {step}");
-            }
-            losses.push(value);
-            if let Some(progress) = run.progress {
-                if !progress(step, c.steps) {
-                    return Err(Cancelled.into());
-                }
-            }
-            if step == c.steps {
-                break;
-            }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(c.learning_rate, model, grads);
-        }
-        let verts = base + model.delta.val();
-        let normals = vertex_normals(verts.clone(), &topo.corners);
-        Ok(Refined { positions: points(&to_host(verts)?), normals: points(&to_host(normals)?), losses })
+        Ok(Targets {
+            renderer,
+            topo,
+            base,
+            mask: target_mask,
+            sketch: sketch_target,
+            normal_prior,
+            depth_guide,
+            unseen,
+            own_front,
+            at_rp,
+            rp,
+            rk,
+        })
     }
+
+    /// The loss of the mesh `model` moves the start to, against `t`: the
+    /// front silhouette, the sketch term, the normal prior, the guide's
+    /// depth and unseen views, and Eq. 12-14, in that order.
+    fn loss(&self, c: &RefineConfig, t: &Targets, model: &Offsets) -> Result<Tensor<1>> {
+        let (ad, rp) = (&self.device, t.rp);
+        let verts = t.base.clone() + model.delta.val();
+        let sil = t.renderer.silhouettes(verts.clone())?;
+        let mut loss = weighted_iou_loss(sil, t.mask.clone(), None).mul_scalar(c.silhouette_weight);
+        // One front render serves the sketch term and a prior at SR-Net's resolution.
+        let shared = self.sketcher.is_some() || (t.at_rp && rp == t.rk);
+        let front = if shared { Some(t.renderer.front(verts.clone())?) } else { None };
+        if let (Some(s), Some((target, inner)), Some(f)) = (&self.sketcher, &t.sketch, &front) {
+            let r = s.resolution;
+            // m': both masks eroded by a pixel (Eq. 9), as in training.
+            let own = inner_mask(&to_host(f.mask.clone())?, r);
+            let m: Vec<f32> = inner.iter().zip(&own).map(|(a, b)| a * b).collect();
+            let drawn = channel(&s.net.forward(f.normal.clone()), SKETCH);
+            let term = masked_l1_image_mean(drawn, target.clone(), mask_tensor(m, 1, r, ad));
+            loss = loss + term.mul_scalar(c.sketch_weight);
+        }
+        let fp = match (&t.own_front, &front) {
+            (Some(own), _) => Some(own.front(verts.clone())?),
+            (None, Some(f)) if t.at_rp => Some(f.clone()),
+            _ => None,
+        };
+        let own_mask = match &fp {
+            Some(f) => to_host(f.mask.clone())?,
+            None => Vec::new(),
+        };
+        if let (Some((target, both)), Some(f)) = (&t.normal_prior, &fp) {
+            let m: Vec<f32> = both.iter().zip(&own_mask).map(|(a, b)| a * b).collect();
+            let term = masked_l1(f.normal.clone(), target.clone(), mask_tensor(m, 1, rp, ad));
+            loss = loss + term.mul_scalar(c.normal_prior_weight);
+        }
+        if let (Some((target, both)), Some(f)) = (&t.depth_guide, &fp) {
+            let m = mask_tensor(both.iter().zip(&own_mask).map(|(a, b)| a * b).collect(), 1, rp, ad);
+            let term = relative_depth_l1(f.depth.clone(), target.clone(), m);
+            loss = loss + term.mul_scalar(c.depth_weight);
+        }
+        if let Some((own, target)) = &t.unseen {
+            let term = weighted_iou_loss(own.silhouettes(verts.clone())?, target.clone(), None);
+            loss = loss + term.mul_scalar(c.views_weight);
+        }
+        let smooth = if c.regularise_displacement { model.delta.val() } else { verts.clone() };
+        Ok(loss
+            + laplacian_l1(&t.topo, smooth.clone()).mul_scalar(c.laplacian_weight)
+            + edge_length2(&t.topo, smooth).mul_scalar(c.edge_weight)
+            + normal_consistency(&t.topo, verts).mul_scalar(c.normal_weight))
+    }
+}
+
+/// A drawing as refinement reads it: `size x size` L8 sketch and mask.
+#[derive(Clone, Copy)]
+struct Drawing<'a> {
+    sketch: &'a [u8],
+    mask: &'a [u8],
+    size: usize,
+}
+
+/// What [`Refiner::targets`] builds for the steps of one refinement.
+struct Targets {
+    /// The front silhouette at the refinement's resolution, and the front maps at SR-Net's.
+    renderer: Renderer,
+    topo: TemplateTensors,
+    /// The starting positions `[1, V, 3]`.
+    base: Tensor<3>,
+    /// The drawing's mask at the silhouette's resolution.
+    mask: Tensor<4>,
+    /// The drawing's sketch at SR-Net's resolution and its inner mask m' (the sketch term).
+    sketch: Option<(Tensor<4>, Vec<f32>)>,
+    /// The prior mesh's front normal map, and where it and the drawing cover.
+    normal_prior: Option<(Tensor<4>, Vec<f32>)>,
+    /// The guide's front depth, and where it and the drawing cover.
+    depth_guide: Option<(Tensor<4>, Vec<f32>)>,
+    /// The mesh's renderer of the five unseen views and the guide's hard silhouettes there.
+    unseen: Option<(Renderer, Tensor<4>)>,
+    /// The mesh's own front render at the front maps' resolution, when it is not SR-Net's.
+    own_front: Option<Renderer>,
+    /// Whether a term needs the front maps at `rp`.
+    at_rp: bool,
+    /// The front maps' resolution (`normal_prior_resolution`) and SR-Net's.
+    rp: usize,
+    rk: usize,
 }
 
 /// The training data's front camera (the first of the six) at `r x r` pixels.
 fn front_camera(r: usize) -> rdsr_formats::Camera {
-    six_cameras(CAMERA_DISTANCE, FOV_Y_DEG, r as u32, r as u32)[0].clone()
-}
-
-/// Host vertex positions as f32 `x, y, z` runs (the renderers' layout).
-fn xyz(positions: &[DVec3]) -> Vec<f32> {
-    positions.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect()
-}
-
-/// A tensor of host vertex positions `[1, V, 3]` (f32).
-pub fn positions_tensor(positions: &[DVec3], device: &Device) -> Tensor<3> {
-    Tensor::from_data(TensorData::new(xyz(positions), [1, positions.len(), 3]), device)
+    rdsr_formats::frame::front_camera(r as u32)
 }

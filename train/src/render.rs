@@ -98,11 +98,7 @@ impl Renderer {
     /// Silhouettes `[B, K, H, W]` of `verts` `[B, V, 3]` in the K views.
     pub fn silhouettes(&self, verts: Tensor<3>) -> Result<Tensor<4>> {
         self.check(&verts)?;
-        let op = SilhouetteOp {
-            faces: self.faces.clone(),
-            cameras: self.views.clone(),
-            cfg: self.cfg,
-        };
+        let op = SilhouetteOp { faces: self.faces.clone(), cameras: self.views.clone(), cfg: self.cfg };
         Ok(hostop::apply(op, vec![verts.into()]).get::<4>(0))
     }
 
@@ -129,7 +125,7 @@ impl Renderer {
         let b = self.check(&verts)?;
         let device = verts.device();
         let (w, h) = (self.front.width, self.front.height);
-        let host = crate::engine::to_host(verts.clone())?;
+        let host = crate::host::to_host(verts.clone())?;
         let frags = zbuffer::rasterize(
             MeshBatch { vertices: &host, batch: b, faces: &self.faces },
             &self.front,
@@ -270,8 +266,8 @@ impl HostOp for SilhouetteOp {
         if !needs[0] {
             return vec![None];
         }
-        let g =
-            silhouette::backward(state, &self.cameras, &self.cfg, &grads[0].data).expect("gradient of the forward's shape");
+        let g = silhouette::backward(state, &self.cameras, &self.cfg, &grads[0].data)
+            .expect("gradient of the forward's shape");
         vec![Some(HostTensor::new(inputs[0].shape.clone(), g))]
     }
 }

@@ -1,8 +1,9 @@
 //! `rdsr-eval`: the paper's metrics on a split of the shards, or between two meshes.
 
 use clap::{Parser, Subcommand};
+use rdsr_infer::cli::eval_run;
 use rdsr_infer::cli::{compare_run, mask_extent_run, CompareArgs};
-use rdsr_infer::eval::{eval_run, EvalArgs};
+use rdsr_infer::eval::EvalArgs;
 use std::path::PathBuf;
 
 #[derive(Parser)]

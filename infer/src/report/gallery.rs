@@ -3,7 +3,7 @@
 //! front and coloured by the distance to the other surface.
 
 use super::plots::{fmt_axis, nice_ceil_fine};
-use crate::eval::SampleResult;
+use crate::eval::GalleryRow;
 use crate::shading::{colour_map, shade};
 use image::RgbImage;
 use rdsr_formats::font::text_height;
@@ -11,21 +11,6 @@ use rdsr_formats::picture::{picture, Draw};
 use rdsr_formats::Mesh;
 
 const INK: [u8; 3] = [40, 40, 40];
-
-/// One row of the gallery.
-#[derive(Debug, Clone)]
-pub struct GalleryRow {
-    /// "best", "median" or "worst".
-    pub role: &'static str,
-    pub result: SampleResult,
-    /// The input sketch (255 on lines), or the mask when the sample has none; row-major.
-    pub sketch: Vec<u8>,
-    pub mask: Vec<u8>,
-    pub width: usize,
-    pub height: usize,
-    pub pred: Mesh,
-    pub gt: Mesh,
-}
 
 /// Per-vertex distance of `from` to the surface of `to`.
 pub fn vertex_distances(from: &Mesh, to: &Mesh) -> Vec<f64> {

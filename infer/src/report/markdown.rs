@@ -5,14 +5,51 @@ use super::tables::{fmt_value, metrics, Tables, PAPER_CATEGORY, PAPER_DEPTH_ERRO
 use crate::eval::{EvalArgs, EvalOutcome};
 use std::fmt::Write as _;
 
-/// `report.md`.
+/// `report.md`, section by section.
 pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
-    let ms = metrics();
+    let mut s = String::new();
+    header(&mut s, args, outcome, t);
+    overall(&mut s, t);
+    for (which, pick) in [("mean", true), ("median", false)] {
+        per_category(&mut s, t, which, pick);
+    }
+    paper(&mut s, args, t);
+    definitions(&mut s);
+    files(&mut s, args);
+    failed(&mut s, outcome);
+    s
+}
+
+/// A markdown table: the header, the alignment row (`right[k]`: the column
+/// is right-aligned) and the rows; an empty cell is one space.
+fn table<S: AsRef<str>>(s: &mut String, head: &[&str], right: &[bool], rows: &[Vec<S>]) {
+    let line = |s: &mut String, cells: &mut dyn Iterator<Item = &str>| {
+        s.push('|');
+        for c in cells {
+            match c.is_empty() {
+                true => s.push_str(" |"),
+                false => write!(s, " {c} |").unwrap(),
+            }
+        }
+        s.push('\n');
+    };
+    line(s, &mut head.iter().copied());
+    s.push('|');
+    for &r in right {
+        s.push_str(if r { "---:|" } else { "---|" });
+    }
+    s.push('\n');
+    for row in rows {
+        line(s, &mut row.iter().map(|c| c.as_ref()));
+    }
+}
+
+/// The title and what was evaluated, how, and the checks.
+fn header(s: &mut String, args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) {
     let res = &outcome.results;
     let mut objects: Vec<&str> = res.iter().map(|r| r.object.as_str()).collect();
     objects.sort();
     objects.dedup();
-    let mut s = String::new();
     writeln!(s, "# rdsr-eval: `{}` on the `{}` split\n", args.method.name(), args.split).unwrap();
     writeln!(s, "* Method: `{}`, {}.", args.method.name(), args.method.describe()).unwrap();
     match outcome.refine_steps {
@@ -30,25 +67,7 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
         outcome.failed.len()
     )
     .unwrap();
-    let mut sel = Vec::new();
-    if !args.categories.is_empty() {
-        sel.push(format!("categories {}", args.categories.join(", ")));
-    }
-    if !args.levels.is_empty() {
-        sel.push(format!("levels {}", args.levels.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(", ")));
-    }
-    if args.every > 1 {
-        sel.push(format!("every {}th sample of each shard", args.every));
-    }
-    if let Some(n) = args.limit {
-        sel.push(format!("the first {n} samples"));
-    }
-    writeln!(
-        s,
-        "* Selection: {}.",
-        if sel.is_empty() { "every sample of the split".to_string() } else { sel.join("; ") }
-    )
-    .unwrap();
+    writeln!(s, "* Selection: {}.", selection(args)).unwrap();
     writeln!(
         s,
         "* Mesh metrics on {} area-uniform points per surface (seed 0); F-score at 0.01 and 0.02 of the unit radius.",
@@ -72,79 +91,110 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
         .unwrap();
     }
     s.push('\n');
+}
 
-    // Overall.
+/// The samples `--categories`, `--levels`, `--every` and `--limit` chose, in words.
+fn selection(args: &EvalArgs) -> String {
+    let mut sel = Vec::new();
+    if !args.categories.is_empty() {
+        sel.push(format!("categories {}", args.categories.join(", ")));
+    }
+    if !args.levels.is_empty() {
+        sel.push(format!("levels {}", args.levels.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(", ")));
+    }
+    if args.every > 1 {
+        sel.push(format!("every {}th sample of each shard", args.every));
+    }
+    if let Some(n) = args.limit {
+        sel.push(format!("the first {n} samples"));
+    }
+    if sel.is_empty() {
+        "every sample of the split".to_string()
+    } else {
+        sel.join("; ")
+    }
+}
+
+/// Every metric's mean and median over all samples.
+fn overall(s: &mut String, t: &Tables) {
     writeln!(s, "## Overall\n").unwrap();
-    writeln!(s, "| metric | mean | median | better |").unwrap();
-    writeln!(s, "|---|---:|---:|---|").unwrap();
-    if let Some((_, _, all)) = t.first() {
-        for m in &ms {
-            let st = all[m.id];
-            writeln!(
-                s,
-                "| {} | {} | {} | {} |",
-                m.title,
-                fmt_value(st.mean, m.digits),
-                fmt_value(st.median, m.digits),
-                if m.higher_is_better { "higher" } else { "lower" }
-            )
-            .unwrap();
-        }
-    }
+    let rows: Vec<Vec<String>> = match t.first() {
+        Some((_, _, all)) => metrics()
+            .iter()
+            .map(|m| {
+                let st = all[m.id];
+                let better = if m.higher_is_better { "higher" } else { "lower" };
+                vec![m.title.to_string(), fmt_value(st.mean, m.digits), fmt_value(st.median, m.digits), better.into()]
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    table(s, &["metric", "mean", "median", "better"], &[false, true, true, false], &rows);
     s.push('\n');
+}
 
-    // Per category.
-    for (which, pick) in [("mean", true), ("median", false)] {
-        writeln!(s, "## Per category ({which})\n").unwrap();
-        write!(s, "| category | samples |").unwrap();
-        for m in &ms {
-            write!(s, " {} |", m.title).unwrap();
-        }
-        s.push('\n');
-        write!(s, "|---|---:|").unwrap();
-        for _ in &ms {
-            write!(s, "---:|").unwrap();
-        }
-        s.push('\n');
-        for (name, n, stats) in t.iter().skip(1).chain(t.first()) {
-            write!(s, "| {name} | {n} |").unwrap();
-            for m in &ms {
+/// One row per category (then all) of every metric's mean (`pick`) or median.
+fn per_category(s: &mut String, t: &Tables, which: &str, pick: bool) {
+    let ms = metrics();
+    writeln!(s, "## Per category ({which})\n").unwrap();
+    let head: Vec<&str> = ["category", "samples"].into_iter().chain(ms.iter().map(|m| m.title)).collect();
+    let right: Vec<bool> = head.iter().enumerate().map(|(k, _)| k > 0).collect();
+    let rows: Vec<Vec<String>> = t
+        .iter()
+        .skip(1)
+        .chain(t.first())
+        .map(|(name, n, stats)| {
+            let values = ms.iter().map(|m| {
                 let st = stats[m.id];
-                write!(s, " {} |", fmt_value(if pick { st.mean } else { st.median }, m.digits)).unwrap();
-            }
-            s.push('\n');
-        }
-        s.push('\n');
-    }
+                fmt_value(if pick { st.mean } else { st.median }, m.digits)
+            });
+            [name.to_string(), n.to_string()].into_iter().chain(values).collect()
+        })
+        .collect();
+    table(s, &head, &right, &rows);
+    s.push('\n');
+}
 
-    // The paper.
+/// The four-legs figures beside the paper's Table 3.
+fn paper(s: &mut String, args: &EvalArgs, t: &Tables) {
     writeln!(s, "## Four-legs against the paper (Table 3, full architecture)\n").unwrap();
     match t.iter().find(|g| g.0 == PAPER_CATEGORY) {
         Some((_, n, stats)) => {
             let (d, a) = (stats["depth_error"], stats["normal_distance_deg"]);
-            writeln!(s, "| | samples | depth map error | normal distance (deg) |").unwrap();
-            writeln!(s, "|---|---:|---:|---:|").unwrap();
-            writeln!(
-                s,
-                "| paper, full architecture (four-legs test set) | 240 | {PAPER_DEPTH_ERROR} | {PAPER_NORMAL_DEG} |"
-            )
-            .unwrap();
-            writeln!(s, "| ours, `{}`, mean | {n} | {:.4} | {:.2} |", args.method.name(), d.mean, a.mean).unwrap();
-            writeln!(s, "| ours, `{}`, median | {n} | {:.4} | {:.2} |", args.method.name(), d.median, a.median)
-                .unwrap();
+            let m = args.method.name();
+            let rows = [
+                vec![
+                    "paper, full architecture (four-legs test set)".to_string(),
+                    "240".into(),
+                    PAPER_DEPTH_ERROR.to_string(),
+                    PAPER_NORMAL_DEG.to_string(),
+                ],
+                vec![format!("ours, `{m}`, mean"), n.to_string(), format!("{:.4}", d.mean), format!("{:.2}", a.mean)],
+                vec![
+                    format!("ours, `{m}`, median"),
+                    n.to_string(),
+                    format!("{:.4}", d.median),
+                    format!("{:.2}", a.median),
+                ],
+            ];
+            let head = ["", "samples", "depth map error", "normal distance (deg)"];
+            table(s, &head, &[false, true, true, true], &rows);
             s.push('\n');
             writeln!(
                 s,
                 "Our depth is the camera-space distance along the view axis in the dataset's units (the object \
-                 normalised to the unit sphere, times its view scale 0.8, 1.0 or 1.2); DESIGN.md does not say how the \
-                 paper scaled its depth maps, so the depth figures may be in different units."
+                 normalised to the unit sphere, times its view scale 0.8, 1.0 or 1.2); the paper does not say how \
+                 it scaled its depth maps, so the depth figures may be in different units."
             )
             .unwrap();
         }
         None => writeln!(s, "No four-legs (`{PAPER_CATEGORY}`) samples in this selection.").unwrap(),
     }
     s.push('\n');
+}
 
+/// What each metric is.
+fn definitions(s: &mut String) {
     writeln!(s, "## Definitions\n").unwrap();
     writeln!(
         s,
@@ -164,6 +214,10 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
     )
     .unwrap();
     s.push('\n');
+}
+
+/// The files beside `report.md`.
+fn files(s: &mut String, args: &EvalArgs) {
     writeln!(s, "## Files\n").unwrap();
     writeln!(
         s,
@@ -176,13 +230,14 @@ pub fn report_md(args: &EvalArgs, outcome: &EvalOutcome, t: &Tables) -> String {
         }
     )
     .unwrap();
+}
+
+/// The samples that failed, with their errors.
+fn failed(s: &mut String, outcome: &EvalOutcome) {
     if !outcome.failed.is_empty() {
         writeln!(s, "\n## Failed\n").unwrap();
-        writeln!(s, "| sample | error |").unwrap();
-        writeln!(s, "|---|---|").unwrap();
-        for f in &outcome.failed {
-            writeln!(s, "| {} | {} |", f.key, f.error.replace('|', "/").replace('\n', " ")).unwrap();
-        }
+        let rows: Vec<Vec<String>> =
+            outcome.failed.iter().map(|f| vec![f.key.clone(), f.error.replace('|', "/").replace('\n', " ")]).collect();
+        table(s, &["sample", "error"], &[false, false], &rows);
     }
-    s
 }

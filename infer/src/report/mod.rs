@@ -19,7 +19,7 @@ pub mod markdown;
 pub mod plots;
 pub mod tables;
 
-pub use gallery::{gallery, sketch_panel, vertex_distances, GalleryRow, GALLERY_SCALE};
+pub use gallery::{gallery, sketch_panel, vertex_distances, GALLERY_SCALE};
 pub use markdown::report_md;
 pub use plots::{bar_plot, nice_ceil, nice_ceil_fine, PLOT_H, PLOT_W};
 pub use tables::{

@@ -1,18 +1,17 @@
-//! The HTTP API (docs/serve.md): `POST /api/reconstruct`, the kept
-//! results, progress, health and info, and the page. Every error is a JSON
+//! The HTTP API's handlers (docs/serve.md): `POST /api/reconstruct`, the
+//! kept results, progress, health and info. Every error is a JSON
 //! `{"error": ..., "status": ...}` with its status; a panic in a
 //! reconstruction is answered 500 and the server goes on.
 
+use super::error;
 use super::service::{Failure, Outcome, Request, Service};
 use crate::mesh_out::MeshFormat;
 use crate::reconstruct::Method;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
-use axum::extract::{DefaultBodyLimit, Path, Query, State};
+use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
-use axum::Router;
 use serde::Deserialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -21,37 +20,11 @@ use std::time::Instant;
 /// The info header of a reconstruction's answer (JSON, ASCII).
 pub const INFO_HEADER: &str = "x-rdsr-info";
 
-/// The routes over `service`.
-pub fn router(service: Arc<Service>) -> Router {
-    let limit = service.limits.max_body_bytes;
-    Router::new()
-        .route("/", get(super::page::index))
-        .route("/static/{*path}", get(super::page::asset))
-        .route("/api/health", get(health))
-        .route("/api/info", get(info))
-        .route("/api/reconstruct", post(reconstruct))
-        .route("/api/progress/{id}", get(progress))
-        .route("/api/result/{id}", get(result_info))
-        .route("/api/result/{id}/mesh", get(result_mesh))
-        .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page or endpoint".into()) })
-        .method_not_allowed_fallback(|| async {
-            error(StatusCode::METHOD_NOT_ALLOWED, "this endpoint does not take that method (see docs/serve.md)".into())
-        })
-        .layer(DefaultBodyLimit::max(limit))
-        .with_state(service)
-}
-
-/// A JSON error answer.
-pub fn error(status: StatusCode, message: String) -> Response {
-    let body = serde_json::json!({ "error": message, "status": status.as_u16() });
-    (status, [(header::CONTENT_TYPE, "application/json")], body.to_string()).into_response()
-}
-
-async fn health() -> Response {
+pub(super) async fn health() -> Response {
     ([(header::CONTENT_TYPE, "application/json")], r#"{"status":"ok"}"#).into_response()
 }
 
-async fn info(State(s): State<Arc<Service>>) -> Response {
+pub(super) async fn info(State(s): State<Arc<Service>>) -> Response {
     let mut v = s.info.clone();
     let l = &s.limits;
     let (admitted, working) = s.gate.load(l);
@@ -153,7 +126,7 @@ impl Drop for CancelOnDrop {
     }
 }
 
-async fn reconstruct(
+pub(super) async fn reconstruct(
     State(s): State<Arc<Service>>,
     query: Result<Query<ReconstructQuery>, QueryRejection>,
     body: Result<Bytes, BytesRejection>,
@@ -298,7 +271,7 @@ fn path_id(p: Result<Path<String>, PathRejection>) -> Result<String, Response> {
     p.map(|Path(id)| id).map_err(|e| error(StatusCode::BAD_REQUEST, format!("bad path: {}", e.body_text())))
 }
 
-async fn progress(State(s): State<Arc<Service>>, id: Result<Path<String>, PathRejection>) -> Response {
+pub(super) async fn progress(State(s): State<Arc<Service>>, id: Result<Path<String>, PathRejection>) -> Response {
     let id = match path_id(id) {
         Ok(id) => id,
         Err(r) => return r,
@@ -316,7 +289,7 @@ fn kept(s: &Service, id: &str) -> Result<Arc<Outcome>, Response> {
     })
 }
 
-async fn result_info(State(s): State<Arc<Service>>, id: Result<Path<String>, PathRejection>) -> Response {
+pub(super) async fn result_info(State(s): State<Arc<Service>>, id: Result<Path<String>, PathRejection>) -> Response {
     let id = match path_id(id) {
         Ok(id) => id,
         Err(r) => return r,
@@ -334,7 +307,7 @@ pub struct MeshQuery {
     pub format: Option<String>,
 }
 
-async fn result_mesh(
+pub(super) async fn result_mesh(
     State(s): State<Arc<Service>>,
     id: Result<Path<String>, PathRejection>,
     query: Result<Query<MeshQuery>, QueryRejection>,

@@ -2,8 +2,9 @@
 //! sketch-to-mesh path as `rdsr-infer` ([`crate::reconstruct`]). The
 //! model is loaded once and shared; reconstructions run on tokio's
 //! blocking pool behind a bounded queue ([`limits`]); the page and its
-//! three.js viewer are compiled into the binary ([`page`]); the handlers
-//! are in [`api`]. docs/serve.md documents the API.
+//! three.js viewer are compiled into the binary ([`page`]); the API's
+//! handlers are in [`api`], and their routes and error answer here.
+//! docs/serve.md documents the API.
 
 pub mod api;
 pub mod limits;
@@ -14,9 +15,40 @@ pub use limits::Limits;
 pub use service::{Served, Service};
 
 use anyhow::{Context as _, Result};
+use axum::extract::DefaultBodyLimit;
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::Router;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
+
+/// The routes over `service`.
+pub fn router(service: Arc<Service>) -> Router {
+    let limit = service.limits.max_body_bytes;
+    Router::new()
+        .route("/", get(page::index))
+        .route("/static/{*path}", get(page::asset))
+        .route("/api/health", get(api::health))
+        .route("/api/info", get(api::info))
+        .route("/api/reconstruct", post(api::reconstruct))
+        .route("/api/progress/{id}", get(api::progress))
+        .route("/api/result/{id}", get(api::result_info))
+        .route("/api/result/{id}/mesh", get(api::result_mesh))
+        .fallback(|| async { error(StatusCode::NOT_FOUND, "no such page or endpoint".into()) })
+        .method_not_allowed_fallback(|| async {
+            error(StatusCode::METHOD_NOT_ALLOWED, "this endpoint does not take that method (see docs/serve.md)".into())
+        })
+        .layer(DefaultBodyLimit::max(limit))
+        .with_state(service)
+}
+
+/// A JSON error answer.
+pub fn error(status: StatusCode, message: String) -> Response {
+    let body = serde_json::json!({ "error": message, "status": status.as_u16() });
+    (status, [(header::CONTENT_TYPE, "application/json")], body.to_string()).into_response()
+}
 
 /// Arguments of `rdsr-infer serve`.
 #[derive(Debug, Clone, clap::Args)]
@@ -88,5 +120,5 @@ pub async fn serve(
     service: Arc<Service>,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<()> {
-    axum::serve(listener, api::router(service)).with_graceful_shutdown(shutdown).await.context("serving")
+    axum::serve(listener, router(service)).with_graceful_shutdown(shutdown).await.context("serving")
 }

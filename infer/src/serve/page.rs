@@ -47,6 +47,6 @@ pub async fn index() -> Response {
 pub async fn asset(Path(path): Path<String>) -> Response {
     match ASSETS.iter().find(|(p, _, _)| *p == path) {
         Some((_, media, bytes)) => ([(header::CONTENT_TYPE, *media)], *bytes).into_response(),
-        None => super::api::error(StatusCode::NOT_FOUND, format!("no asset {path:?}")),
+        None => super::error(StatusCode::NOT_FOUND, format!("no asset {path:?}")),
     }
 }

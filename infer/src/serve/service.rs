@@ -10,6 +10,7 @@ use crate::mesh_out::{encode_mesh, MeshFormat};
 use crate::reconstruct::{Method, Options, Prediction, Reconstruct};
 use crate::sketch_input::{prepare_bytes, Prepared, SketchConfig, SketchError, DEFAULT_TARGET_EXTENT_PX};
 use anyhow::Result;
+use rdsr_train::backend::Backend;
 use rdsr_train::refine::Refiner;
 use serde::Serialize;
 use std::collections::{HashMap, VecDeque};
@@ -138,24 +139,24 @@ impl Service {
     /// (refined as `--refine`, `--refine-config` and `--sr` say) and the
     /// inflation, which needs no model; the sphere too.
     pub fn load(args: &ServeArgs) -> Result<Self> {
-        let default_method = args.method.unwrap_or(if args.model.is_some() { Method::Sdnet } else { Method::Inflate });
+        let default_method = crate::load::method_of(args.method, args.model.as_deref());
+        crate::load::check(default_method, args.model.as_deref())?;
         let inflation = InflateConfig::default();
         let mut methods = Vec::new();
         let mut info = serde_json::Map::new();
-        let model = match (default_method, &args.model) {
-            (Method::Sdnet, Some(_)) => Some(Method::Sdnet.load(args.model.as_deref(), inflation.clone())?),
-            (Method::Sdnet, None) => anyhow::bail!("--method sdnet needs --model <an rdsr-train sd run folder>"),
-            (_, Some(_)) => anyhow::bail!("--model is only used with --method sdnet"),
-            _ => None,
+        // The networks on the CPU: the server's workers share the cores.
+        let backend = Backend::Flex;
+        let model = match &args.model {
+            Some(m) => Some(crate::load::load(Method::Sdnet, Some(m), inflation.clone(), backend)?),
+            None => None,
         };
         let sr = args.refinement.sr.clone().or_else(|| model.as_ref().and_then(|m| m.sr_run()));
         // One refiner (one SR-Net in memory) for every method: only the
         // default steps differ between them, and each request passes its own.
         let refiner = Arc::new(Refiner::new(crate::refine::config(default_method, &args.refinement)?, sr.as_deref())?);
-        let kinds = model.into_iter().chain(
-            [Method::Inflate, Method::Sphere]
-                .map(|m| m.load(None, inflation.clone()).expect("the inflation and the sphere need no model")),
-        );
+        let kinds = model.into_iter().chain([Method::Inflate, Method::Sphere].map(|m| {
+            crate::load::load(m, None, inflation.clone(), backend).expect("the inflation and the sphere need no model")
+        }));
         for rec in kinds {
             let refine_steps = crate::refine::config(rec.method(), &args.refinement)?.steps;
             let sketch = SketchConfig {
@@ -324,11 +325,12 @@ fn detail(served: &Served, prepared: &Prepared, p: &Prediction) -> Detail {
     let b64 = |png: Vec<u8>| base64::engine::general_purpose::STANDARD.encode(png);
     let l8 = |img: &image::GrayImage| b64(rdsr_formats::png::encode_l8(img.as_raw(), img.width(), img.height()));
     let (sr_sketch_png, sr_sketch_note) = match served.reconstructor.sketch_of(&p.mesh) {
-        Ok((v, r)) => {
-            let px: Vec<u8> = v.iter().map(|&x| (x.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-            (Some(b64(rdsr_formats::png::encode_l8(&px, r as u32, r as u32))), None)
+        Ok(s) => {
+            let px: Vec<u8> = s.values.iter().map(|&x| (x.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+            let r = s.resolution as u32;
+            (Some(b64(rdsr_formats::png::encode_l8(&px, r, r))), None)
         }
-        Err(why) => (None, Some(why)),
+        Err(why) => (None, Some(why.0)),
     };
     Detail {
         sketch_png: l8(&prepared.sketch),

@@ -12,7 +12,8 @@ use crate::http_server;
 
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::shard::{read_shard, ShardWriter, MEMBERS};
-use rdsr_infer::eval::{eval_run, evaluate, EvalArgs};
+use rdsr_infer::cli::eval_run;
+use rdsr_infer::eval::{evaluate, EvalArgs};
 use rdsr_infer::reconstruct::Method;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -302,7 +302,7 @@ impl Reconstruct for Slow {
 }
 
 fn slow_service(gate: Gate, panics: bool, limits: Limits) -> Service {
-    let inflate = Method::Inflate.load(None, Default::default()).unwrap();
+    let inflate = rdsr_infer::load::load(Method::Inflate, None, Default::default(), Default::default()).unwrap();
     let served =
         |r: Box<dyn Reconstruct>| Served { reconstructor: r, sketch: SketchConfig::default(), refine_steps: 0 };
     let refiner = Arc::new(rdsr_train::refine::Refiner::new(Default::default(), None).unwrap());

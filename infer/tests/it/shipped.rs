@@ -76,15 +76,15 @@ fn refined_inflation_is_drawn_by_the_refinement_sr_net() {
     use rdsr_infer::reconstruct::Method;
     let sr = Path::new(MODEL).join("sr");
     let args = rdsr_infer::refine::RefineArgs { refine: Some(2), refine_config: None, sr: Some(sr) };
-    let rec = rdsr_infer::refine::load(Method::Inflate, None, &args, Default::default()).unwrap();
+    let rec = rdsr_infer::refine::load(Method::Inflate, None, &args, Default::default(), Default::default()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path().join("dog.png");
     load_l8("fourleg-dachshund_l0_v00.sketch.png").save(&src).unwrap();
     let prepared = rdsr_infer::sketch_input::prepare_file(&src, None, &Default::default()).unwrap();
     let p = rec.reconstruct(&prepared).unwrap();
     for mesh in [&p.mesh, p.unrefined.as_ref().unwrap()] {
-        let (sketch, r) = rec.sketch_of(mesh).unwrap();
-        assert_eq!((sketch.len(), r), (32 * 32, 32));
-        assert!(sketch.iter().any(|&v| v > 0.5), "SR-Net drew no line");
+        let s = rec.sketch_of(mesh).unwrap();
+        assert_eq!((s.values.len(), s.resolution), (32 * 32, 32));
+        assert!(s.values.iter().any(|&v| v > 0.5), "SR-Net drew no line");
     }
 }

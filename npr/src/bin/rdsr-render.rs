@@ -4,7 +4,7 @@
 
 use clap::{Parser, Subcommand};
 use rdsr_formats::stage::{run_listed, summary_from_disk, RunArgs, StageDef, SummaryArgs};
-use rdsr_npr::render::silhouette::{SilhouetteKind, SilhouetteConfig};
+use rdsr_npr::render::silhouette::{SilhouetteConfig, SilhouetteKind};
 use rdsr_npr::render::silhouette_workload::{bench, case, Workload};
 use rdsr_npr::stage::render::{render_object, shard_path};
 use rdsr_prep::config::PrepConfig;

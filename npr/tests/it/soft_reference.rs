@@ -19,7 +19,11 @@ fn soft_silhouettes_match_the_dense_pytorch_reference() {
     // Two bumpy icospheres (level 2: 320 faces) in three of the six views at
     // 40x40, at a wide and at the default sharpness: every face meets several pixels.
     // The antialiased outline (the default) is checked on the same meshes.
-    let cases = [SilhouetteConfig::soft_union(1e-3, 1e-4), SilhouetteConfig::soft_union(1e-4, 1e-4), SilhouetteConfig::default()];
+    let cases = [
+        SilhouetteConfig::soft_union(1e-3, 1e-4),
+        SilhouetteConfig::soft_union(1e-4, 1e-4),
+        SilhouetteConfig::default(),
+    ];
     for cfg in cases {
         let sigma = cfg.sigma;
         let w = Workload::new(2, 3, 2, 40, 7);

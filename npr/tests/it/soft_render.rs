@@ -7,7 +7,7 @@
 
 use rdsr_formats::rng::SplitMix64;
 use rdsr_npr::render::camera::PixelCamera;
-use rdsr_npr::render::silhouette::{backward, forward, MeshBatch, SilhouetteKind, SilhouetteConfig};
+use rdsr_npr::render::silhouette::{backward, forward, MeshBatch, SilhouetteConfig, SilhouetteKind};
 use rdsr_npr::render::zbuffer::{bary_backward, barycentrics, rasterize};
 
 /// A camera at `eye` looking at the origin (up +y unless along it), fov 50 degrees.
@@ -59,7 +59,14 @@ fn random_mesh(rng: &mut SplitMix64, batch: usize, n: usize, spread: f64, size: 
     (verts, faces)
 }
 
-fn loss(verts: &[f64], batch: usize, faces: &[[u32; 3]], cams: &[PixelCamera], cfg: &SilhouetteConfig, g: &[f64]) -> f64 {
+fn loss(
+    verts: &[f64],
+    batch: usize,
+    faces: &[[u32; 3]],
+    cams: &[PixelCamera],
+    cfg: &SilhouetteConfig,
+    g: &[f64],
+) -> f64 {
     let s = forward(MeshBatch { vertices: verts, batch, faces }, cams, cfg).unwrap();
     s.silhouettes.iter().zip(g).map(|(a, b)| a * b).sum()
 }
@@ -464,8 +471,9 @@ fn antialiased_edge_is_the_box_coverage_along_the_axis() {
         let (x0, y0, y1) = ((5.0 - cam.cx) / cam.fx * 3.0, -0.6, 0.6);
         let verts = [x0, y0, 0.0, x_edge, y0, 0.0, x_edge, y1, 0.0, x0, y1, 0.0];
         let faces = [[0u32, 1, 2], [0, 2, 3]];
-        let s = forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &SilhouetteConfig::default())
-            .unwrap();
+        let s =
+            forward(MeshBatch { vertices: &verts[..], batch: 1, faces: &faces }, &[cam], &SilhouetteConfig::default())
+                .unwrap();
         let row = 24 * 48;
         let (a, b) = (s.silhouettes[row + 20], s.silhouettes[row + 21]);
         let want = if f < 0.5 { (0.5 + f, 0.0) } else { (1.0, f - 0.5) };

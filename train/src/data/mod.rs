@@ -32,6 +32,6 @@ mod split;
 mod stream;
 
 pub use batch::{Batches, HostBatch};
-pub use sample::{reduce_l8, Sample};
+pub use sample::{reduce_l8, reduce_rgb8, Sample};
 pub use split::{open_shard, ShardInfo, Split};
 pub use stream::{shard_order, EpochStream, Item, StreamOptions, StreamStats};

@@ -88,6 +88,12 @@ pub fn reduce_l8(src: &[u8], w: usize, r: usize, lines: bool) -> Vec<f32> {
     reduce(src, w, r, 1, 0, if lines { Reduce::Any } else { Reduce::Majority })
 }
 
+/// An RGB8 map `w x w` (a normal map) at `r x r`, channels first, each
+/// pixel the mean of its block in [0, 1], as the trainer streams it.
+pub fn reduce_rgb8(src: &[u8], w: usize, r: usize) -> Vec<f32> {
+    (0..3).flat_map(|c| reduce(src, w, r, 3, c, Reduce::Mean)).collect()
+}
+
 #[derive(Clone, Copy)]
 enum Reduce {
     Mean,
@@ -103,10 +109,7 @@ impl Sample {
         if d.width != d.height || r == 0 || w % r != 0 {
             return Err(err(format!("images are {}x{}; the model needs a square multiple of {r}", d.width, d.height)));
         }
-        let mut normal = Vec::with_capacity(3 * r * r);
-        for c in 0..3 {
-            normal.extend(reduce(&d.normal, w, r, 3, c, Reduce::Mean));
-        }
+        let normal = reduce_rgb8(&d.normal, w, r);
         let mut silhouettes = Vec::with_capacity(6 * r * r);
         for s in &d.silhouettes {
             silhouettes.extend(reduce(s, w, r, 1, 0, Reduce::Majority));

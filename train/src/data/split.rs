@@ -47,7 +47,7 @@ impl Split {
         let merr = |what: String| ShardError { shard: mloc.name(), key: None, what };
         let bytes = mloc.read_all().map_err(|e| {
             if root.is_local() {
-                merr(format!("{} (run `make render` first?)", e.what))
+                merr(format!("{} (run the render stage first: `make render`, or `rdsr-render manifest`)", e.what))
             } else {
                 e
             }

@@ -9,6 +9,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod parallel;
+pub mod record;
 pub mod report;
 pub mod run;
 
@@ -113,21 +114,6 @@ pub trait Task: Sync {
         split: &Split,
         skip_corrupt: bool,
     ) -> Result<Metrics>;
-}
-
-/// A one-element tensor as a number.
-pub fn scalar(t: &Tensor<1>) -> f64 {
-    t.clone().into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 loss")[0] as f64
-}
-
-/// A tensor's values on the host, as f32.
-pub fn to_host<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
-    t.into_data().convert::<f32>().try_to_vec::<f32>().map_err(|e| anyhow::anyhow!("{e:?}"))
-}
-
-/// Flat xyz triples (as [`to_host`] gives vertex tensors) as points.
-pub fn points(xyz: &[f32]) -> Vec<glam::DVec3> {
-    xyz.chunks(3).map(|c| glam::DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64)).collect()
 }
 
 /// Initialises every lazy parameter of a module (in visiting order), so

@@ -227,7 +227,7 @@ impl Targets {
     /// (no gradient): inside its occluding contour too ([`inner_mask`]).
     pub fn restrict_inner(&mut self, predicted: &Tensor<4>) -> anyhow::Result<()> {
         let [b, _, r, _] = predicted.dims();
-        let pm = crate::engine::to_host(predicted.clone())?;
+        let pm = crate::host::to_host(predicted.clone())?;
         self.inner = self.inner.clone() * mask_tensor(inner_mask(&pm, r), b, r, &predicted.device());
         Ok(())
     }

@@ -12,7 +12,7 @@
 //! averaged over the samples that have one, and are 0 when none has.
 
 use crate::batch::TensorBatch;
-use crate::engine::scalar;
+use crate::host::scalar;
 use crate::nets::unet::{SILHOUETTE, SKETCH};
 use crate::nets::vgg::Vgg16Features;
 use burn::tensor::Tensor;

@@ -13,13 +13,13 @@
 //! 64) this is the common bilinear U-Net of 17.3 M parameters.
 
 use burn::module::Module;
-use serde::{Deserialize, Serialize};
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::{relu, sigmoid};
 use burn::tensor::module::{interpolate, max_pool2d};
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions, MaxPoolOptions};
 use burn::tensor::{Device, Tensor};
+use serde::{Deserialize, Serialize};
 
 /// Output channel of the sketch.
 pub const SKETCH: usize = 0;

@@ -88,7 +88,7 @@ fn front_normals(positions: &[DVec3], faces: &[[u32; 3]]) -> (Vec<DVec3>, Vec<bo
     let cams = six_cameras(3.0, 50.0, SIZE as u32, SIZE as u32);
     let device = rdsr_train::backend::Backend::Flex.device();
     let r = Renderer::new(positions.len(), faces.to_vec(), &cams[..1], &cams[0], Default::default(), &device).unwrap();
-    let f = r.front(rdsr_train::refine::positions_tensor(positions, &device)).unwrap();
+    let f = r.front(rdsr_train::host::positions_tensor(positions, &device)).unwrap();
     let n = f.normal.into_data().try_to_vec::<f32>().unwrap();
     let m = f.mask.into_data().try_to_vec::<f32>().unwrap();
     let px = SIZE * SIZE;

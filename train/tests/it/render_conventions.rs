@@ -109,7 +109,8 @@ fn psb_sample_renders_match_the_dataset() {
             let sil: Vec<f32> = r.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
             // The antialiased outline (the training default) has the dataset's size: its mass
             // against the silhouettes' pixel counts, summed over every view compared.
-            let ra = Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], SilhouetteConfig::default(), &device).unwrap();
+            let ra =
+                Renderer::new(nv, placed.faces.clone(), &cams, &cams[0], SilhouetteConfig::default(), &device).unwrap();
             let aa: Vec<f32> = ra.silhouettes(verts.clone()).unwrap().into_data().try_to_vec::<f32>().unwrap();
             aa_mass += aa.iter().map(|&v| v as f64).sum::<f64>();
             target_pixels += d.silhouettes.iter().flatten().filter(|&&v| v > 127).count() as f64;

@@ -119,7 +119,8 @@ fn host_ops_chain_exactly() {
         let grads = (sil * wt).sum().backward();
         let got: Vec<f32> = verts.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
         let soft_cams: Vec<PixelCamera> = cams.iter().map(PixelCamera::from_camera).collect();
-        let state = silhouette::forward(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &soft_cams, &cfg).unwrap();
+        let state =
+            silhouette::forward(MeshBatch { vertices: &v[..], batch: 2, faces: &faces }, &soft_cams, &cfg).unwrap();
         let want = silhouette::backward(&state, &soft_cams, &cfg, &g).unwrap();
         let scale = want.iter().fold(0f32, |m, x| m.max(x.abs()));
         let err = got.iter().zip(&want).fold(0f32, |m, (a, b)| m.max((a - b).abs())) / scale;

@@ -5,7 +5,7 @@
 use super::super::antialias;
 use super::super::binning::{tile_range, Image, Poly, Source};
 use super::super::camera::{cams, Cam, PixelCamera};
-use super::super::kernel::{c, KernelError, Real, SilhouetteKind, SilhouetteConfig, LANES};
+use super::super::kernel::{c, KernelError, Real, SilhouetteConfig, SilhouetteKind, LANES};
 use super::SilhouetteState;
 use num_traits::Float;
 use rayon::prelude::*;

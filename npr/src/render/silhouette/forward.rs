@@ -4,7 +4,7 @@
 use super::super::antialias;
 use super::super::binning::{prepare, tile_range, Image, Poly, Skipped};
 use super::super::camera::{cams, PixelCamera};
-use super::super::kernel::{c, KernelError, MeshBatch, Real, SilhouetteKind, SilhouetteConfig, LANES};
+use super::super::kernel::{c, KernelError, MeshBatch, Real, SilhouetteConfig, SilhouetteKind, LANES};
 use super::SilhouetteState;
 use rayon::prelude::*;
 

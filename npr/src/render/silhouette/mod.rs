@@ -50,4 +50,3 @@ pub struct SilhouetteState<T> {
     pub(crate) crossings: Vec<Vec<super::antialias::Crossing<T>>>,
     pub(crate) vertices_per_mesh: usize,
 }
-

@@ -10,7 +10,7 @@ use crate::nets::sdnet::SdNetConfig;
 use crate::nets::unet::UNetConfig;
 use anyhow::{anyhow, Result};
 use rdsr_formats::frame::frame_cameras;
-use rdsr_npr::render::silhouette::{SilhouetteKind, SilhouetteConfig};
+use rdsr_npr::render::silhouette::{SilhouetteConfig, SilhouetteKind};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

@@ -5,7 +5,8 @@
 
 use super::config::SdConfig;
 use super::model::{Context, SdModel};
-use crate::engine::{checkpoint, points, to_host};
+use crate::engine::checkpoint;
+use crate::host::{points, positions_tensor, to_host};
 use crate::losses::sr::channel;
 use crate::nets::unet::{SrNet, SKETCH};
 use crate::render::vertex_normals;
@@ -67,7 +68,7 @@ impl SdRun {
         if positions.len() != nv {
             return Err(format!("the mesh has {} vertices, the template {nv}", positions.len()));
         }
-        let verts = crate::refine::positions_tensor(positions, &self.device());
+        let verts = positions_tensor(positions, &self.device());
         let front = self.ctx.renderer.front(verts).map_err(|e| e.to_string())?;
         to_host(channel(&sr.forward(front.normal), SKETCH)).map_err(|e| e.to_string())
     }

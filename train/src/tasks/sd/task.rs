@@ -14,8 +14,9 @@ use super::model::{Context, Prediction, SdModel};
 use crate::batch::TensorBatch;
 use crate::data::{Batches, EpochStream, HostBatch, Split};
 
-use crate::engine::run::{self, validation_options, RunOptions, RunSummary};
-use crate::engine::{checkpoint, materialize, points, scalar, to_host, Init, Metrics, Task, Terms};
+use crate::engine::run::{self, validation_batches, RunOptions, RunSummary};
+use crate::engine::{checkpoint, materialize, Init, Metrics, Task, Terms};
+use crate::host::{points, scalar, to_host};
 use crate::location::{level_meshes, Location};
 use crate::losses::sd::{masked_l1, sd_loss, Predicted, Targets, TERMS};
 use crate::losses::sr::channel;
@@ -54,8 +55,9 @@ pub struct SdTask {
     /// OUT of the shards (the level meshes of the normal distance).
     pub root: Location,
     /// The median extent of the train masks (pixels at 128x128) and the
-    /// samples it was measured on, recorded in `run.json` (set by [`train`]).
-    pub median_extent: Option<(f64, usize)>,
+    /// samples it was measured on, recorded in `run.json` (measured when the
+    /// loop checks the splits, on the train split it opened).
+    pub median_extent: std::sync::OnceLock<(f64, usize)>,
     /// Level meshes for validation, loaded once.
     level_meshes: Mutex<Option<LevelMeshes>>,
     /// Whether validation has said that it cannot read the level meshes.
@@ -75,7 +77,7 @@ impl SdTask {
             config,
             sr_run,
             root,
-            median_extent: None,
+            median_extent: std::sync::OnceLock::new(),
             level_meshes: Mutex::new(None),
             no_truth_warned: Default::default(),
         }
@@ -190,14 +192,16 @@ impl Task for SdTask {
     fn headline(&self) -> Vec<&'static str> {
         vec!["silhouette_iou", "depth_error", "normal_distance_deg", "sketch_l1_inner"]
     }
-    fn check_splits(&self, train: &Split, _val: &Split, warnings: &mut Vec<String>) -> Result<()> {
+    fn check_splits(&self, train: &Split, _val: &Split, _warnings: &mut Vec<String>) -> Result<()> {
         if !train.has_sketches {
             bail!("the train shards have no sketches (run the NPR stage, `make sketches`, then `make render`): SD-Net learns from sketches");
         }
         if train.samples() == 0 {
             bail!("no train samples (check --categories)");
         }
-        let _ = warnings;
+        if self.median_extent.get().is_none() {
+            let _ = self.median_extent.set(split_median_extent(train)?);
+        }
         Ok(())
     }
     fn init(&self, device: &Device) -> Result<Init<SdModel, SdFrozen>> {
@@ -257,8 +261,8 @@ impl Task for SdTask {
             "resnet": resnet_prov,
             "vgg": vgg_prov,
             "sr": sr_info,
-            "median_mask_extent_px": self.median_extent.map(|m| m.0),
-            "median_mask_extent_samples": self.median_extent.map(|m| m.1),
+            "median_mask_extent_px": self.median_extent.get().map(|m| m.0),
+            "median_mask_extent_samples": self.median_extent.get().map(|m| m.1),
             "template": { "level": cfg.model.template_level, "radius": cfg.model.template_radius,
                           "vertices": ctx.template.vertex_count(), "faces": ctx.template.faces.len() },
         });
@@ -281,7 +285,6 @@ impl Task for SdTask {
         let ctx = &frozen.ctx;
         let r = self.config.model.resolution;
         let rr = r * r;
-        let opts = validation_options(self, skip_corrupt);
         let mut sums: BTreeMap<&'static str, (f64, usize)> = BTreeMap::new();
         let mut add = |k: &'static str, v: f64, n: usize| {
             if v.is_finite() && n > 0 {
@@ -291,8 +294,7 @@ impl Task for SdTask {
             }
         };
         let compare = CompareConfig { samples: VAL_POINTS, seed: 0, thresholds: vec![0.01, 0.02] };
-        for hb in Batches::new(EpochStream::start(split, &opts, 0, 0), self.config.train.batch_size, r) {
-            let hb = hb.map_err(|e| anyhow!("{e}"))?;
+        validation_batches(self, split, skip_corrupt, |hb| {
             let b = hb.len();
             let (p, loss, front, sketch_inner) = self.forward(&m, &frozen, &hb, true)?;
             add("loss", scalar(&loss.total), b);
@@ -343,7 +345,8 @@ impl Task for SdTask {
                     None => {}
                 }
             }
-        }
+            Ok(())
+        })?;
         Ok(sums.into_iter().map(|(k, (s, n))| (k.to_string(), s / n as f64)).collect())
     }
 }
@@ -360,8 +363,6 @@ pub struct SdOptions {
 pub fn train(o: &SdOptions) -> Result<RunSummary> {
     o.config.validate().map_err(|e| anyhow!("config: {e}"))?;
     let root = Location::of_path(&o.run.shards).map_err(|e| anyhow!(e))?.parent();
-    let mut task = SdTask::new(o.config.clone(), o.sr_run.clone(), root);
-    let split = Split::open(&o.run.shards, "train").map_err(|e| anyhow!("{e}"))?.only_categories(&o.run.categories);
-    task.median_extent = Some(split_median_extent(&split)?);
+    let task = SdTask::new(o.config.clone(), o.sr_run.clone(), root);
     run::train(task, &o.run)
 }

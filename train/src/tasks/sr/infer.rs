@@ -27,23 +27,7 @@ pub fn read_normal(path: &Path, r: usize) -> Result<Vec<f32>> {
         image::imageops::resize(&img, r as u32, r as u32, image::imageops::FilterType::Triangle)
     };
     let w = img.width() as usize;
-    let f = w / r;
-    let raw = img.into_raw();
-    let mut out = vec![0f32; 3 * r * r];
-    for c in 0..3 {
-        for i in 0..r {
-            for j in 0..r {
-                let mut s = 0u32;
-                for y in i * f..(i + 1) * f {
-                    for x in j * f..(j + 1) * f {
-                        s += raw[3 * (y * w + x) + c] as u32;
-                    }
-                }
-                out[(c * r + i) * r + j] = s as f32 / (255.0 * (f * f) as f32);
-            }
-        }
-    }
-    Ok(out)
+    Ok(crate::data::reduce_rgb8(&img.into_raw(), w, r))
 }
 
 fn to_l8(p: &[f32], binary: bool) -> Vec<u8> {
@@ -76,7 +60,7 @@ pub fn predict(
     let x = read_normal(normal, r)?;
     let device = model.head.weight.device();
     let y = model.forward(Tensor::<4>::from_data(TensorData::new(x, [1, 3, r, r]), &device));
-    let v = crate::engine::to_host(y)?;
+    let v = crate::host::to_host(y)?;
     let rr = r * r;
     write_atomic(out, &encode_l8(&to_l8(&v[SKETCH * rr..(SKETCH + 1) * rr], binary), r as u32, r as u32))?;
     if let Some(s) = silhouette {

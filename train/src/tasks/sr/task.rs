@@ -2,13 +2,13 @@
 //! [`Task`] of the engine, and its validation.
 
 use super::config::SrConfig;
+use super::metrics::{Accumulator, SR_METRICS};
 use crate::batch::TensorBatch;
 use crate::data::{Batches, EpochStream, HostBatch, Split};
 use crate::engine::config::MissingSketch;
-use crate::engine::run::{self, validation_options, RunOptions, RunSummary};
+use crate::engine::run::{self, validation_batches, RunOptions, RunSummary};
 use crate::engine::{materialize, Init, Metrics, Task, Terms};
 use crate::losses::sr::sr_loss;
-use crate::metrics::{Accumulator, SR_METRICS};
 use crate::nets::unet::SrNet;
 use crate::nets::vgg::Vgg16Features;
 use crate::nets::weights::WeightsProvenance;
@@ -61,16 +61,14 @@ pub fn validate(
     let device = m.head.weight.device();
     let r = cfg.model.resolution;
     let mut acc = Accumulator::default();
-    for hb in
-        Batches::new(EpochStream::start(split, &validation_options(&task, skip_corrupt), 0, 0), cfg.train.batch_size, r)
-    {
-        let hb = hb.map_err(|e| anyhow!("{e}"))?;
+    validation_batches(&task, split, skip_corrupt, |hb| {
         let tb = TensorBatch::new(&hb, &device);
         let out = m.forward(tb.normal.clone());
         let v = sr_loss(out.clone(), &tb, &vgg, &cfg.loss).values();
-        let o = crate::engine::to_host(out)?;
+        let o = crate::host::to_host(out)?;
         acc.add(&v, &o, &hb.sketch, &hb.has_sketch, &hb.mask, r);
-    }
+        Ok(())
+    })?;
     Ok(acc.finish().named())
 }
 

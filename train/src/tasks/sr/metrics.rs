@@ -159,15 +159,6 @@ impl SplitMetrics {
         ];
         SR_METRICS.iter().zip(vals).filter_map(|(n, v)| v.map(|v| (n.to_string(), v))).collect()
     }
-
-    /// `", line F1 x (silhouette as sketch y)"` for progress and summary
-    /// lines; empty without sketches.
-    pub fn line_f1_text(&self) -> String {
-        match (self.line_f1, self.line_f1_silhouette) {
-            (Some(f1), Some(b)) => format!(", line F1 {f1:.3} (silhouette as sketch {b:.3})"),
-            _ => String::new(),
-        }
-    }
 }
 
 /// Precision, recall and F1 from the tolerant counts (`None` without sketches).
