@@ -110,7 +110,9 @@ fn infer_one(sketch: &Path, args: &InferArgs, scfg: &SketchConfig, rec: &dyn Rec
         );
         let sketches: Vec<_> =
             std::iter::once(&pred.mesh).chain(pred.unrefined.as_ref()).map(|m| rec.sketch_of(m)).collect();
-        let panel = |s: &'_ std::result::Result<SrSketch, NoSketch>| s.as_ref().map_err(|why| why.0.as_str());
+        fn panel(s: &std::result::Result<SrSketch, NoSketch>) -> crate::preview::SrPanel<'_> {
+            s.as_ref().map_err(|why| why.0.as_str())
+        }
         let mut rows = vec![crate::preview::MeshRow { label: "mesh", mesh: &pred.mesh, sr: panel(&sketches[0]) }];
         if let Some(before) = &pred.unrefined {
             rows[0].label = "refined";

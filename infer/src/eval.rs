@@ -34,7 +34,7 @@ use rayon::prelude::*;
 use rdsr_formats::frame::FrontFrame;
 use rdsr_formats::measure::metrics::{compare_meshes, depth_error, mask_iou, CompareConfig};
 pub use rdsr_formats::measure::truth::{ground_truth, load_level_meshes, LevelMeshes};
-use rdsr_formats::meta::{Manifest, SampleMeta};
+use rdsr_formats::meta::SampleMeta;
 use rdsr_formats::shard::{DecodedSample, RawSample};
 use rdsr_formats::Mesh;
 use rdsr_train::data::{open_shard, ShardInfo, Split};

@@ -292,6 +292,9 @@ impl Reconstruct for Slow {
     fn method(&self) -> Method {
         Method::Sphere
     }
+    fn label(&self) -> &'static str {
+        "slow sphere"
+    }
     fn reconstruct(&self, input: &Prepared) -> anyhow::Result<Prediction> {
         if self.panics {
             panic!("a bug in a reconstructor");

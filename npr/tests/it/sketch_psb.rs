@@ -11,7 +11,7 @@ use rdsr_npr::lines::sketch::{Lines, Sketcher};
 use rdsr_npr::render::bvh::MeshBvh;
 use rdsr_npr::render::raycast::hit_buffer;
 use rdsr_prep::config::PrepConfig;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The psb-sample meshes from `$RDSR_SHARED` or the project's `../shared`;
 /// `None` (the test is skipped, as the Python oracles are) when absent.

@@ -13,8 +13,6 @@
 //! installed) writes a checkpoint with identifying values, and random
 //! networks whose eval-mode outputs ours must reproduce to 1e-4.
 
-use crate::common;
-
 use burn::nn::conv::Conv2d;
 use burn::nn::BatchNorm;
 use burn::tensor::{Device, Tensor, TensorData};

@@ -6,8 +6,6 @@
 //! `.venv-bench/bin/python`, else `python3`), and the `.pth` half is
 //! skipped with a message otherwise (`make bench` installs torch).
 
-use crate::common;
-
 use burn::tensor::Device;
 use rdsr_train::nets::vgg::{Vgg16Features, TORCHVISION_CONVS};
 use std::path::Path;

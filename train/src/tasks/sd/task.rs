@@ -12,7 +12,7 @@
 use super::config::SdConfig;
 use super::model::{Context, Prediction, SdModel};
 use crate::batch::TensorBatch;
-use crate::data::{Batches, EpochStream, HostBatch, Split};
+use crate::data::{HostBatch, Split};
 
 use crate::engine::run::{self, validation_batches, RunOptions, RunSummary};
 use crate::engine::{checkpoint, materialize, Init, Metrics, Task, Terms};

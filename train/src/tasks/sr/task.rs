@@ -4,7 +4,7 @@
 use super::config::SrConfig;
 use super::metrics::{Accumulator, SR_METRICS};
 use crate::batch::TensorBatch;
-use crate::data::{Batches, EpochStream, HostBatch, Split};
+use crate::data::{HostBatch, Split};
 use crate::engine::config::MissingSketch;
 use crate::engine::run::{self, validation_batches, RunOptions, RunSummary};
 use crate::engine::{materialize, Init, Metrics, Task, Terms};
