@@ -34,20 +34,42 @@ pub struct ObjectList {
     pub rejected: Vec<Failure>,
 }
 
+/// Why a stage's command could not run (one object's failure is its
+/// [`Outcome`], not this): the object list, the selection or the summary.
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    /// `OUT/objects.json` cannot be read: `rdsr-prep list` has not run.
+    #[error("{}: {source} (run `rdsr-prep list` first)", path.display())]
+    NoObjectList { path: PathBuf, source: std::io::Error },
+    #[error("{}: {source}", path.display())]
+    BadObjectList { path: PathBuf, source: serde_json::Error },
+    /// `--object` names one the list does not have.
+    #[error("object '{0}' is not in OUT/objects.json")]
+    UnknownObject(String),
+    #[error("--shard-index must be below --num-shards (> 0)")]
+    BadShard,
+    /// The summary could not be written.
+    #[error("{}: {source}", out.display())]
+    Summary { out: PathBuf, source: std::io::Error },
+}
+
 impl ObjectList {
     pub fn path(out: &Path) -> PathBuf {
         out.join("objects.json")
     }
 
     /// Reads `OUT/objects.json`, with a message that says to run `rdsr-prep list` first.
-    pub fn read(out: &Path) -> Result<Self, String> {
-        let p = Self::path(out);
-        let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e} (run `rdsr-prep list` first)", p.display()))?;
-        serde_json::from_slice(&bytes).map_err(|e| format!("{}: {e}", p.display()))
+    pub fn read(out: &Path) -> Result<Self, StageError> {
+        let path = Self::path(out);
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(source) => return Err(StageError::NoObjectList { path, source }),
+        };
+        serde_json::from_slice(&bytes).map_err(|source| StageError::BadObjectList { path, source })
     }
 
     /// The entries named in `select` (all when empty), or an error naming an unknown one.
-    pub fn select(&self, select: &[String]) -> Result<Vec<ObjectEntry>, String> {
+    pub fn select(&self, select: &[String]) -> Result<Vec<ObjectEntry>, StageError> {
         if select.is_empty() {
             return Ok(self.objects.clone());
         }
@@ -58,7 +80,7 @@ impl ObjectList {
                     .iter()
                     .find(|o| &o.object == id)
                     .cloned()
-                    .ok_or_else(|| format!("object '{id}' is not in {}", Self::path(Path::new("OUT")).display()))
+                    .ok_or_else(|| StageError::UnknownObject(id.clone()))
             })
             .collect()
     }
@@ -271,9 +293,9 @@ pub struct RunArgs {
 
 impl RunArgs {
     /// The `(index, count)` cluster shard, validated.
-    pub fn shard(&self) -> Result<Option<(usize, usize)>, String> {
+    pub fn shard(&self) -> Result<Option<(usize, usize)>, StageError> {
         match (self.shard_index, self.num_shards) {
-            (Some(k), Some(n)) if n == 0 || k >= n => Err("--shard-index must be below --num-shards (> 0)".into()),
+            (Some(k), Some(n)) if n == 0 || k >= n => Err(StageError::BadShard),
             (Some(k), Some(n)) => Ok(Some((k, n))),
             _ => Ok(None),
         }
@@ -304,7 +326,7 @@ impl StageDef<'_> {
 
 /// Runs `work` on the objects `args` selects (all by default, or `--object`,
 /// or a cluster shard), printing one line per object with `--quiet`.
-pub fn run_selected<F>(stage: &str, args: &RunArgs, list: &ObjectList, work: F) -> Result<Vec<Outcome>, String>
+pub fn run_selected<F>(stage: &str, args: &RunArgs, list: &ObjectList, work: F) -> Result<Vec<Outcome>, StageError>
 where
     F: Fn(&ObjectEntry) -> Result<(), String> + Sync,
 {
@@ -320,14 +342,14 @@ where
 
 /// A whole `run` command over the listed objects of `args.out`: runs `work`
 /// on the selected ones, then [`finish`]es; returns the exit code.
-pub fn run_listed<F>(stage: &StageDef, args: &RunArgs, work: F) -> Result<i32, String>
+pub fn run_listed<F>(stage: &StageDef, args: &RunArgs, work: F) -> Result<i32, StageError>
 where
     F: Fn(&ObjectEntry) -> Result<(), String> + Sync,
 {
     let t = Instant::now();
     let list = ObjectList::read(&args.out)?;
     let outcomes = run_selected(stage.name, args, &list, work)?;
-    finish(stage, args, &list, &outcomes, t).map_err(|e| format!("{}: {e}", args.out.display()))
+    finish(stage, args, &list, &outcomes, t).map_err(|source| StageError::Summary { out: args.out.clone(), source })
 }
 
 /// Writes the summary unless `--no-summary`; returns the exit code (1 when
@@ -362,9 +384,11 @@ pub struct SummaryArgs {
 }
 
 /// `<stage> summary`: rewrites `summary/<stage>.json` from the outputs on disk.
-pub fn summary_from_disk(stage: &StageDef, args: &SummaryArgs) -> Result<i32, String> {
+pub fn summary_from_disk(stage: &StageDef, args: &SummaryArgs) -> Result<i32, StageError> {
     let list = ObjectList::read(&args.out)?;
-    stage.summary(&list, &[], 0.0, args.keep_going).map_err(|e| e.to_string())
+    stage
+        .summary(&list, &[], 0.0, args.keep_going)
+        .map_err(|source| StageError::Summary { out: args.out.clone(), source })
 }
 
 /// Ends a binary: exits with `code`, or prints `<tool>: error: <e>` (with

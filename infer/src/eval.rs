@@ -291,7 +291,7 @@ pub fn evaluate_sample(
 
 /// Where `--shards` points: a folder, a URL or a `pipe:` command.
 fn shards_root(args: &EvalArgs) -> Result<Location> {
-    Location::of_path(&args.shards).map_err(|e| anyhow!(e))
+    Ok(Location::of_path(&args.shards)?)
 }
 
 /// The shards of `split` ([`Split::open`]) and `categories` (each must

@@ -144,14 +144,14 @@ pub fn prep_run(collection: &Path, args: &RunArgs) -> Result<i32> {
     };
     let col = Collection::open(collection)?;
     let outcomes = run_selected("prep", args, &list, |o| prep_object(&col, o, &cfg, &args.out, args.force))
-        .map_err(anyhow::Error::msg)?;
+        .map_err(anyhow::Error::from)?;
     Ok(finish(&prep_stage(&args.out), args, &list, &outcomes, t)?)
 }
 
 /// `rdsr-views run`: the PCA views of the selected prepared objects.
 pub fn views_run(args: &RunArgs) -> Result<i32> {
     let cfg = PrepConfig::load_or_default(args.config.as_deref())?;
-    run_listed(&views_stage(&args.out), args, |o| views_object(o, &cfg, &args.out)).map_err(anyhow::Error::msg)
+    run_listed(&views_stage(&args.out), args, |o| views_object(o, &cfg, &args.out)).map_err(anyhow::Error::from)
 }
 
 /// The prep stage's summary rules: done when `meta.json` exists; topology statistics.

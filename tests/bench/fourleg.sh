@@ -43,12 +43,19 @@ make --no-print-directory render COLLECTION="$WORK/col" OUT="$WORK/out" -j2 > "$
 SHARDS="$WORK/out/shards"
 t1=$(date +%s)
 . tests/bench/fourleg_lib.sh
+# Adds this invocation's wall-clock seconds of a training stage to its run
+# folder (wall_seconds, one line an invocation that trained it), so that the
+# report gives the wall clock of every resumption, not the run's own record
+# of its steps.
+wall() { if [ "$2" -gt 0 ] && [ -d "$1" ]; then echo "$2" >> "$1/wall_seconds"; fi; }
 trained "$WORK/runs/sr" "$SR_STEPS" || $BIN/rdsr-train sr --config configs/sr-fourleg.toml --shards "$SHARDS" --out "$WORK/runs/sr" \
   --steps "$SR_STEPS" --resume --quiet
 t2=$(date +%s)
+wall "$WORK/runs/sr" $((t2 - t1))
 trained "$WORK/runs/sd-$VARIANT" "$SD_STEPS" || $BIN/rdsr-train sd --config configs/sd-fourleg.toml --shards "$SHARDS" --sr "$WORK/runs/sr" \
   --out "$WORK/runs/sd-$VARIANT" --variant "$VARIANT" --steps "$SD_STEPS" --resume --quiet
 t2b=$(date +%s)
+wall "$WORK/runs/sd-$VARIANT" $((t2b - t2))
 # The second stage: the first's weights, fine-tuned with the true depth map.
 MODEL="$WORK/runs/sd-$VARIANT"
 if [ "$FT_STEPS" != 0 ]; then
@@ -57,6 +64,7 @@ if [ "$FT_STEPS" != 0 ]; then
     --init "$WORK/runs/sd-$VARIANT" --out "$MODEL" --variant "$VARIANT" --steps "$FT_STEPS" --resume --quiet
 fi
 t3=$(date +%s)
+[ "$FT_STEPS" = 0 ] || wall "$MODEL" $((t3 - t2b))
 # The five methods on the 216 test samples: the baselines, the inflation
 # refined through the front view with this SR-Net, and the learned model
 # without and with its default refinement.
@@ -114,13 +122,23 @@ sr_steps, sd_steps, t_data, t_sr, t_sd, t_eval, t_curve = map(int, sys.argv[3:10
 refine_result = sys.argv[10]
 t_ablation, ablation_steps = int(sys.argv[11]), int(sys.argv[12])
 ft_steps, t_ft = int(sys.argv[14]), int(sys.argv[15])
-# A training this invocation skipped (finished earlier) took 0 s here: its
-# time is then the one its run folder records (summary.json, all resumptions).
+# The wall clock of a training: the sum of every invocation's seconds that
+# trained it (wall_seconds in its run folder, this one's included). A run
+# from before that file existed has only its own record of its steps
+# (summary.json: resumptions lose the time after their last checkpoint),
+# which is said so.
 def took(seconds, run=None):
+    try:
+        walls = [float(l) for l in open(f"{work}/runs/{run}/wall_seconds") if l.strip()]
+        earlier = "" if seconds > 5 and len(walls) == 1 else f" over {len(walls)} invocations"
+        return f"{sum(walls) / 60:.1f} min{earlier}"
+    except (OSError, ValueError, TypeError):
+        pass
     if seconds > 5:
         return f"{seconds / 60:.1f} min"
     try:
-        return f"{json.load(open(f'{work}/runs/{run}/summary.json'))['seconds'] / 60:.1f} min (an earlier invocation; the run's record)"
+        s = json.load(open(f"{work}/runs/{run}/summary.json"))["seconds"]
+        return f"{s / 60:.1f} min (an earlier invocation; the run's record of its steps, not the wall clock)"
     except (OSError, KeyError, ValueError, TypeError):
         return "done by an earlier invocation"
 cpu = cpu_model()

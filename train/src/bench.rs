@@ -13,7 +13,7 @@ use crate::losses::sr::{channel, sr_loss};
 use crate::nets::unet::{SrNet, SILHOUETTE, SKETCH};
 use crate::nets::vgg::Vgg16Features;
 use crate::tasks::sr::SrModelConfig;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::Device;
@@ -89,12 +89,12 @@ fn synthetic(n: usize, r: usize) -> HostBatch {
 
 /// Samples per second of one shuffled epoch of the train split, decoded and batched on the host.
 pub fn pipeline(shards: &Path, resolution: usize, batch: usize) -> Result<(usize, f64)> {
-    let split = Split::open(shards, "train").map_err(|e| anyhow!("{e}"))?;
+    let split = Split::open(shards, "train")?;
     let opts = StreamOptions::new(&DataConfig::default(), resolution, 1, false);
     let t = Instant::now();
     let mut n = 0;
     for b in Batches::new(EpochStream::start(&split, &opts, 0, 0), batch, resolution) {
-        n += b.map_err(|e| anyhow!("{e}"))?.len();
+        n += b?.len();
     }
     Ok((n, n as f64 / t.elapsed().as_secs_f64()))
 }

@@ -90,7 +90,7 @@ pub fn find_sample(shards: &Path, key: &str) -> Result<DecodedSample> {
         .rfind("_l")
         .map(|i| &key[..i])
         .ok_or_else(|| anyhow!("{key}: not a sample key (<object>_l<level>_v<view>)"))?;
-    let root = crate::location::Location::of_path(shards).map_err(|e| anyhow!(e))?;
+    let root = crate::location::Location::of_path(shards)?;
     let mloc = root.join("manifest.json");
     let mpath = mloc.name();
     let manifest: rdsr_formats::meta::Manifest = serde_json::from_slice(&mloc.read_all()?)

@@ -33,15 +33,24 @@ pub enum Location {
     Pipe { command: String, path: String },
 }
 
+/// Why `--shards` is not a location.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LocationError {
+    #[error(
+        "{0}: a pipe: location needs {{}} where the path inside the shards folder goes \
+         (e.g. pipe:curl -sf https://host/out/shards/{{}})"
+    )]
+    PipeWithoutPath(String),
+    #[error("{0}: the URL has no host")]
+    NoHost(String),
+}
+
 impl Location {
     /// Parses `--shards`: `http(s)://...`, `pipe:...` or a local path.
-    pub fn parse(spec: &str) -> Result<Self, String> {
+    pub fn parse(spec: &str) -> Result<Self, LocationError> {
         if let Some(rest) = spec.strip_prefix("pipe:") {
             if !rest.contains("{}") {
-                return Err(format!(
-                    "{spec}: a pipe: location needs {{}} where the path inside the shards folder goes \
-                     (e.g. pipe:curl -sf https://host/out/shards/{{}})"
-                ));
+                return Err(LocationError::PipeWithoutPath(spec.into()));
             }
             return Ok(Self::Pipe { command: rest.to_string(), path: String::new() });
         }
@@ -49,7 +58,7 @@ impl Location {
         if lower.starts_with("http://") || lower.starts_with("https://") {
             let host = spec.split("://").nth(1).unwrap_or("").split('/').next().unwrap_or("");
             if host.is_empty() {
-                return Err(format!("{spec}: the URL has no host"));
+                return Err(LocationError::NoHost(spec.into()));
             }
             return Ok(Self::Http(spec.trim_end_matches('/').to_string()));
         }
@@ -57,7 +66,7 @@ impl Location {
     }
 
     /// [`Location::parse`] of a path argument (clap gives `--shards` as a path).
-    pub fn of_path(p: &Path) -> Result<Self, String> {
+    pub fn of_path(p: &Path) -> Result<Self, LocationError> {
         match p.to_str() {
             Some(s) => Self::parse(s),
             None => Ok(Self::Dir(p.into())),

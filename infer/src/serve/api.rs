@@ -7,11 +7,12 @@ use super::error;
 use super::service::{Failure, Outcome, Request, Service};
 use crate::mesh_out::MeshFormat;
 use crate::reconstruct::Method;
-use axum::body::Bytes;
-use axum::extract::rejection::{BytesRejection, PathRejection, QueryRejection};
+use axum::body::{Body, Bytes};
+use axum::extract::rejection::{PathRejection, QueryRejection};
 use axum::extract::{Path, Query, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
+use http_body_util::BodyExt as _;
 use serde::Deserialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -129,22 +130,17 @@ impl Drop for CancelOnDrop {
 pub(super) async fn reconstruct(
     State(s): State<Arc<Service>>,
     query: Result<Query<ReconstructQuery>, QueryRejection>,
-    body: Result<Bytes, BytesRejection>,
+    headers: HeaderMap,
+    body: Body,
 ) -> Response {
     let t0 = Instant::now();
     let query = match query {
         Ok(Query(q)) => q,
         Err(e) => return error(StatusCode::BAD_REQUEST, format!("bad query: {}", e.body_text())),
     };
-    let body = match body {
+    let body = match read_body(&headers, body, s.limits.max_body_bytes).await {
         Ok(b) => b,
-        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
-            return error(
-                StatusCode::PAYLOAD_TOO_LARGE,
-                format!("the request body is above this server's limit of {} bytes", s.limits.max_body_bytes),
-            )
-        }
-        Err(e) => return error(e.status(), format!("reading the request body: {}", e.body_text())),
+        Err(answer) => return answer,
     };
     let request = match request(&s, query) {
         Ok(r) => r,
@@ -179,6 +175,61 @@ pub(super) async fn reconstruct(
         );
     }
     answer
+}
+
+/// How much of an over-limit body is read and dropped before the 413 goes
+/// out, at most: so much data, or so long.
+const DRAIN_BYTES: usize = 64_000_000;
+const DRAIN_TIME: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// The request body, at most `limit` bytes. Above it the answer is 413, and
+/// every client must be able to read it:
+/// * with `Expect: 100-continue` and a `Content-Length` above the limit, at
+///   once, before the body is asked for (hyper sends `100 Continue` only
+///   then), so the client sends none of it;
+/// * otherwise after the rest of the body has been read and dropped, up to
+///   [`DRAIN_BYTES`] or [`DRAIN_TIME`] (nginx's lingering close): a client
+///   that writes its whole body before reading (Python's `urllib` and
+///   `requests`) would otherwise get "broken pipe" from a connection closed
+///   under it, and never see the status.
+async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Bytes, Response> {
+    let too_large = || {
+        let mut r = error(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!("the request body is above this server's limit of {limit} bytes"),
+        );
+        r.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
+        r
+    };
+    let declared = headers.get(header::CONTENT_LENGTH).and_then(|v| v.to_str().ok()?.parse::<u64>().ok());
+    let expects = headers.get(header::EXPECT).is_some_and(|v| v.as_bytes().eq_ignore_ascii_case(b"100-continue"));
+    if expects && declared.is_some_and(|n| n > limit as u64) {
+        return Err(too_large());
+    }
+    let mut body = body;
+    let mut kept: Vec<u8> = Vec::new();
+    while let Some(frame) = body.frame().await {
+        let frame = frame.map_err(|e| error(StatusCode::BAD_REQUEST, format!("reading the request body: {e}")))?;
+        let Ok(data) = frame.into_data() else { continue };
+        kept.extend_from_slice(&data);
+        if kept.len() > limit {
+            drain(body, kept.len()).await;
+            return Err(too_large());
+        }
+    }
+    Ok(Bytes::from(kept))
+}
+
+/// Reads and drops the rest of a body of which `seen` bytes came, up to
+/// [`DRAIN_BYTES`] in all or for [`DRAIN_TIME`].
+async fn drain(mut body: Body, mut seen: usize) {
+    let deadline = tokio::time::Instant::now() + DRAIN_TIME;
+    while seen <= DRAIN_BYTES {
+        match tokio::time::timeout_at(deadline, body.frame()).await {
+            Ok(Some(Ok(frame))) => seen += frame.data_ref().map_or(0, |d| d.len()),
+            _ => return,
+        }
+    }
 }
 
 /// Waits for a worker and runs the request on the blocking pool, within

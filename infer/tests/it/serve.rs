@@ -442,3 +442,46 @@ fn a_client_that_goes_away_stops_its_refinement() {
     answered_within(&s, &good, Duration::from_secs(10));
     assert_eq!(get(&s, "/api/progress/gone").status, 404, "the progress of a request whose client left is gone");
 }
+
+/// A raw HTTP/1.1 exchange on its own connection: the request head, then the
+/// body written whole before anything is read (as Python's `urllib` and
+/// `requests` do); what the server answered, status line first.
+fn raw_exchange(s: &Running, extra_headers: &str, body_len: usize, send_body: bool) -> String {
+    use std::io::{Read as _, Write as _};
+    let mut stream = std::net::TcpStream::connect(s.addr).unwrap();
+    stream.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    let head = format!(
+        "POST /api/reconstruct HTTP/1.1\r\nHost: {}\r\nContent-Type: image/png\r\nContent-Length: {body_len}\r\n{extra_headers}\r\n",
+        s.addr
+    );
+    stream.write_all(head.as_bytes()).unwrap();
+    if send_body {
+        let chunk = vec![0u8; 1 << 16];
+        let mut left = body_len;
+        while left > 0 {
+            let n = left.min(chunk.len());
+            stream.write_all(&chunk[..n]).expect("the server closed the connection while the body was being sent");
+            left -= n;
+        }
+    }
+    let mut answer = Vec::new();
+    let _ = stream.read_to_end(&mut answer);
+    String::from_utf8_lossy(&answer).into_owned()
+}
+
+#[test]
+fn an_over_limit_body_gets_a_413_that_every_client_reads() {
+    let mut a = args(None);
+    a.max_body_mb = 0.2;
+    let s = start(Service::load(&a).unwrap());
+    // 20 MB written without waiting: the server reads and drops it, then answers.
+    let r = raw_exchange(&s, "", 20_000_000, true);
+    assert!(r.starts_with("HTTP/1.1 413"), "{}", r.lines().next().unwrap_or(""));
+    assert!(r.contains("above this server's limit of 200000 bytes"), "{r}");
+    // With Expect: 100-continue the 413 comes at once, and no body is asked for.
+    let r = raw_exchange(&s, "Expect: 100-continue\r\n", 20_000_000, false);
+    assert!(r.starts_with("HTTP/1.1 413"), "{}", r.lines().next().unwrap_or(""));
+    assert!(!r.contains("100 Continue"), "{r}");
+    // The server goes on.
+    assert_eq!(post(&s, "", &drawing("blob-lumpy_l0_v12.sketch.png")).status, 200);
+}

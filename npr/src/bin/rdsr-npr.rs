@@ -82,9 +82,9 @@ fn run() -> anyhow::Result<i32> {
             run_listed(&stage(&args.out), &args, |o| {
                 sketch_object(o, &args.out, &cfg).map(|_| ()).map_err(|e| format!("{e:#}"))
             })
-            .map_err(anyhow::Error::msg)
+            .map_err(anyhow::Error::from)
         }
-        Cmd::Summary(a) => summary_from_disk(&stage(&a.out), &a).map_err(anyhow::Error::msg),
+        Cmd::Summary(a) => summary_from_disk(&stage(&a.out), &a).map_err(anyhow::Error::from),
         Cmd::Draw { mesh, camera, out, lines, svg, config, repeat } => {
             let cfg = NprConfig::load_or_default(config.as_deref())?;
             let mut times = Vec::new();

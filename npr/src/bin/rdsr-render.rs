@@ -113,7 +113,7 @@ fn run() -> anyhow::Result<i32> {
         Cmd::Run { args } => run_listed(&stage(&args.out), &args, |o| {
             render_object(o, &args.out).map(|_| ()).map_err(|e| format!("{e:#}"))
         })
-        .map_err(anyhow::Error::msg),
+        .map_err(anyhow::Error::from),
         Cmd::Manifest { out, config } => {
             let cfg = PrepConfig::load_or_default(config.as_deref())?;
             let m = rdsr_npr::stage::manifest::write_manifest(&out, serde_json::to_value(&cfg)?)?;
@@ -125,7 +125,7 @@ fn run() -> anyhow::Result<i32> {
             );
             Ok(0)
         }
-        Cmd::Summary(a) => summary_from_disk(&stage(&a.out), &a).map_err(anyhow::Error::msg),
+        Cmd::Summary(a) => summary_from_disk(&stage(&a.out), &a).map_err(anyhow::Error::from),
         Cmd::SoftBench { w, reps, threads } => {
             let (work, cfg) = w.build()?;
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build()?;

@@ -19,8 +19,8 @@ pub const MAX_SIDE: u32 = 8192;
 /// Reads and cleans a mesh (degenerate faces removed, caps flipped).
 pub fn load_mesh(path: &Path) -> Result<Mesh> {
     let name = path.display().to_string();
-    let raw = rdsr_formats::io::read_mesh(path).map_err(|e| anyhow!("{e}"))?;
-    let (mesh, _) = rdsr_formats::clean::clean(&raw, &name).map_err(|e| anyhow!("{e}"))?;
+    let raw = rdsr_formats::io::read_mesh(path)?;
+    let (mesh, _) = rdsr_formats::clean::clean(&raw, &name)?;
     if mesh.faces.is_empty() {
         bail!("{name}: no faces left after removing degenerate ones");
     }

@@ -2,7 +2,7 @@
 //! SHA-256, with the generator version and the full configuration.
 
 use crate::stage::render::shard_path;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use rdsr_formats::atomic::write_json_atomic;
 use rdsr_formats::hash::{json_sha256, sha256_hex};
 use rdsr_formats::meta::{Generator, Manifest, ManifestShard, SCHEMA_VERSION};
@@ -14,13 +14,13 @@ use std::path::Path;
 /// Builds the manifest of the shards present for the listed objects and
 /// writes it; every shard is read completely, so a corrupt one is an error.
 pub fn write_manifest(out: &Path, config: serde_json::Value) -> Result<Manifest> {
-    let list = ObjectList::read(out).map_err(anyhow::Error::msg)?;
+    let list = ObjectList::read(out)?;
     let mut shards = Vec::new();
     let mut samples: BTreeMap<String, usize> = BTreeMap::new();
     for o in &list.objects {
         let path = shard_path(out, o);
         let Ok(bytes) = std::fs::read(&path) else { continue };
-        let s = read_shard_bytes(&bytes, &path).map_err(|e| anyhow!("{e}"))?;
+        let s = read_shard_bytes(&bytes, &path)?;
         *samples.entry(o.split.clone()).or_default() += s.len();
         shards.push(ManifestShard {
             path: format!("{}/{}.tar", o.split, o.object),

@@ -76,6 +76,6 @@ fn run() -> anyhow::Result<i32> {
             println!("{secs:.6}");
             Ok(0)
         }
-        Cmd::Summary(a) => summary_from_disk(&cli::prep_stage(&a.out), &a).map_err(anyhow::Error::msg),
+        Cmd::Summary(a) => summary_from_disk(&cli::prep_stage(&a.out), &a).map_err(anyhow::Error::from),
     }
 }

@@ -30,6 +30,6 @@ fn main() {
 fn run() -> anyhow::Result<i32> {
     match Cli::parse().cmd {
         Cmd::Run { args } => cli::views_run(&args),
-        Cmd::Summary(a) => summary_from_disk(&cli::views_stage(&a.out), &a).map_err(anyhow::Error::msg),
+        Cmd::Summary(a) => summary_from_disk(&cli::views_stage(&a.out), &a).map_err(anyhow::Error::from),
     }
 }

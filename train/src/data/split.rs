@@ -41,8 +41,11 @@ pub struct Split {
 
 impl Split {
     pub fn open(shards_dir: &Path, split: &str) -> Result<Self, ShardError> {
-        let root =
-            Location::of_path(shards_dir).map_err(|what| ShardError { shard: shards_dir.into(), key: None, what })?;
+        let root = Location::of_path(shards_dir).map_err(|e| ShardError {
+            shard: shards_dir.into(),
+            key: None,
+            what: e.to_string(),
+        })?;
         let mloc = root.join("manifest.json");
         let merr = |what: String| ShardError { shard: mloc.name(), key: None, what };
         let bytes = mloc.read_all().map_err(|e| {

@@ -69,9 +69,10 @@ pub fn save<M: Module>(
     // `valid()` folds the pending BatchNorm running-statistics update into
     // the stored value (Burn keeps the newest one per thread until the next
     // update), without changing it; the record would lag one step otherwise.
-    let model_bytes = model.valid().into_record().into_bytes().map_err(|e| anyhow!("saving the model: {e}"))?;
+    // Each tensor's id is its position (super::ids), so identical runs write identical files.
+    let model_bytes = super::ids::numbered_record(model.valid())?;
     write("model.bpk", &model_bytes)?;
-    let optim_bytes = optim.into_bytes().map_err(|e| anyhow!("saving the optimiser: {e}"))?;
+    let optim_bytes = super::ids::ordered_optimizer(optim)?;
     write("optimizer.bpk", &optim_bytes)?;
     let mut json = serde_json::to_vec_pretty(state)?;
     json.push(b'\n');

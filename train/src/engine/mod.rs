@@ -8,6 +8,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod ids;
 pub mod parallel;
 pub mod record;
 pub mod report;

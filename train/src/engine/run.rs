@@ -12,7 +12,7 @@ pub use super::record::{git_revision, InitRecord, RunInfo, RunOptions, RunSummar
 use super::report::{EpochRow, History, StepRow};
 use super::{Init, Task};
 use crate::data::{Batches, EpochStream, Split, StreamOptions};
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rdsr_formats::atomic::{write_atomic, write_json_atomic};
@@ -45,7 +45,7 @@ pub fn validation_batches<T: Task>(
 ) -> Result<()> {
     let opts = validation_options(task, skip_corrupt);
     for hb in Batches::new(EpochStream::start(split, &opts, 0, 0), task.train_config().batch_size, task.resolution()) {
-        f(hb.map_err(|e| anyhow!("{e}"))?)?;
+        f(hb?)?;
     }
     Ok(())
 }
@@ -141,11 +141,11 @@ struct EpochSteps {
 /// The train and val splits of the run's shards (and categories), checked
 /// by the task; what they lack joins `warnings`.
 fn open_splits<T: Task>(task: &T, o: &RunOptions, warnings: &mut Vec<String>) -> Result<(Split, Split)> {
-    let train_split = Split::open(&o.shards, "train").map_err(|e| anyhow!("{e}"))?.only_categories(&o.categories);
+    let train_split = Split::open(&o.shards, "train")?.only_categories(&o.categories);
     if train_split.shards.is_empty() {
         bail!("{}: the manifest lists no train shards", o.shards.join("manifest.json").display());
     }
-    let val_split = Split::open(&o.shards, "val").map_err(|e| anyhow!("{e}"))?.only_categories(&o.categories);
+    let val_split = Split::open(&o.shards, "val")?.only_categories(&o.categories);
     task.check_splits(&train_split, &val_split, warnings)?;
     if val_split.shards.is_empty() {
         warnings.push("no val shards: no validation".to_string());
@@ -263,6 +263,8 @@ impl<'a, T: Task> Session<'a, T> {
         let ad = device.clone().autodiff();
         ad.seed(task.train_config().seed);
         let Init { model, frozen, provenance, warnings: init_warnings } = task.init(&ad)?;
+        // Ids by position, not Burn's random draw: the same run writes the same checkpoints.
+        let model = super::ids::number_params(model);
         warnings.extend(init_warnings);
         let tc = task.train_config().clone();
         o.parallel.check(tc.batch_size)?;
@@ -372,7 +374,7 @@ impl<'a, T: Task> Session<'a, T> {
         let mut e = EpochSteps { start, train_secs: 0.0, samples: 0, stats: stream.stats.clone() };
         let mut t0 = Instant::now();
         for hb in Batches::new(stream, self.plan.tc.batch_size, self.task.resolution()) {
-            let hb = hb.map_err(|e| anyhow!("{e}"))?;
+            let hb = hb?;
             let loss = self.step(&hb)?;
             e.samples += hb.len();
             e.train_secs += t0.elapsed().as_secs_f64();

@@ -9,7 +9,7 @@ use common::*;
 
 use rdsr_train::tasks::sr::train;
 use rdsr_train::tasks::sr::SrConfig;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[test]
 fn resume_after_a_stop_gives_the_same_weights() {
@@ -43,6 +43,19 @@ fn resume_after_a_stop_gives_the_same_weights() {
     assert!(!wa.is_empty());
     assert!(wa.iter().zip(&wb).all(|(x, y)| x.to_bits() == y.to_bits()), "weights differ after resume");
     assert_eq!(outputs(&ma, 16), outputs(&mb, 16));
+    // The checkpoints' bytes: a second identical run, and the resumed one,
+    // write the files of the first (parameter ids are positions, not draws).
+    let c = dir.path().join("c");
+    train(&options(cfg.clone(), &shards, &c)).unwrap();
+    let newest = |run: &Path, f: &str| {
+        std::fs::read(rdsr_train::engine::checkpoint::latest(run).unwrap().unwrap().join(f)).unwrap()
+    };
+    for f in ["model.bpk", "optimizer.bpk"] {
+        assert!(newest(&a, f) == newest(&c, f), "{f} differs between two identical runs");
+        assert!(newest(&a, f) == newest(&b, f), "{f} differs between a run and its resumed twin");
+    }
+    let at = |run: &Path| run.join("checkpoints/step-00000008/model.bpk");
+    assert_eq!(std::fs::read(at(&a)).unwrap(), std::fs::read(at(&c)).unwrap());
     // The logged losses agree too (all but the timing columns).
     let strip = |p: PathBuf| -> Vec<String> {
         std::fs::read_to_string(p)

@@ -362,7 +362,7 @@ pub struct SdOptions {
 /// Trains (or resumes) an SD run.
 pub fn train(o: &SdOptions) -> Result<RunSummary> {
     o.config.validate().map_err(|e| anyhow!("config: {e}"))?;
-    let root = Location::of_path(&o.run.shards).map_err(|e| anyhow!(e))?.parent();
+    let root = Location::of_path(&o.run.shards)?.parent();
     let task = SdTask::new(o.config.clone(), o.sr_run.clone(), root);
     run::train(task, &o.run)
 }
