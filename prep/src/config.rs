@@ -1,6 +1,7 @@
 //! The prep configuration (`configs/prep.toml`): split, the two bilateral
 //! smoothing levels and the view set. The built-in defaults equal that file.
 
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -73,7 +74,7 @@ pub const DEFAULT_TOML: &str = include_str!("../../configs/prep.toml");
 impl PrepConfig {
     /// Reads a TOML file; unknown keys and invalid values are errors naming the file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        rdsr_formats::toml_file::load_toml(path, Self::validate).map_err(anyhow::Error::msg)
+        Ok(rdsr_formats::toml_file::load_toml(path, Self::validate)?)
     }
 
     /// Loads `path` or the built-in defaults.
@@ -84,7 +85,7 @@ impl PrepConfig {
         }
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         let s = &self.split;
         if [s.train, s.val, s.test].iter().any(|f| !(0.0..=1.0).contains(f))
             || ((s.train + s.val + s.test) - 1.0).abs() > 1e-9
@@ -93,7 +94,7 @@ impl PrepConfig {
         }
         for (name, l) in [("level1", &self.level1), ("level2", &self.level2)] {
             if !(l.sigma_s_factor > 0.0 && l.sigma_r > 0.0) {
-                return Err(format!("{name}: sigma_s_factor and sigma_r must be positive"));
+                return Err(format!("{name}: sigma_s_factor and sigma_r must be positive").into());
             }
         }
         let v = &self.views;

@@ -2,6 +2,7 @@
 //! threshold, visibility sampling and line rasterisation. The built-in
 //! defaults equal that file.
 
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -70,7 +71,7 @@ impl Default for NprConfig {
 impl NprConfig {
     /// Reads and validates a configuration file.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        rdsr_formats::toml_file::load_toml(path, Self::validate).map_err(anyhow::Error::msg)
+        Ok(rdsr_formats::toml_file::load_toml(path, Self::validate)?)
     }
 
     /// The file when given, else the built-in defaults.
@@ -78,7 +79,7 @@ impl NprConfig {
         path.map_or_else(|| Ok(Self::default()), Self::load)
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         if !(self.contours.crease_angle_deg > 0.0 && self.contours.crease_angle_deg <= 180.0) {
             return Err("contours: crease_angle_deg must be in (0, 180]".into());
         }

@@ -3,6 +3,7 @@
 //! streaming data pipeline ([`DataConfig`], `[data]`). Each task's config
 //! (`tasks/*/config.rs`) holds them beside its model and loss tables.
 
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
 /// Optimiser and schedule. A key left out takes its value from
@@ -71,7 +72,7 @@ impl TrainConfig {
     }
 
     /// Checks the schedule's values.
-    pub fn validate_schedule(&self) -> Result<(), String> {
+    pub fn validate_schedule(&self) -> Result<(), InvalidConfig> {
         if !(0.0..=1.0).contains(&self.lr_final_factor) {
             return Err("train: lr_final_factor must be in [0, 1]".into());
         }

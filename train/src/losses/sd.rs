@@ -28,6 +28,7 @@ use crate::data::HostBatch;
 use crate::nets::vgg::Vgg16Features;
 use crate::template::TemplateTensors;
 use burn::tensor::{Device, Tensor, TensorData};
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
 /// The ablation variants of the paper's Table 3.
@@ -146,7 +147,7 @@ impl SdLossConfig {
         self.variant.uses_srnet() || self.variant.uses_maps() || self.relative_depth_weight > 0.0
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         let w = [
             self.sketch_weight,
             self.perceptual_weight,

@@ -14,6 +14,7 @@ use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfi
 use burn::nn::{GroupNorm, GroupNormConfig, PaddingConfig2d};
 use burn::tensor::activation::{leaky_relu, relu, sigmoid};
 use burn::tensor::{Device, Tensor};
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
 /// Widths of the confidence net.
@@ -39,7 +40,7 @@ impl ConfidenceConfig {
         Self { encoder_widths: vec![64, 128, 256, 512], decoder_widths: vec![256, 128, 64, 32], groups: 8 }
     }
 
-    pub fn validate(&self, resolution: usize) -> Result<(), String> {
+    pub fn validate(&self, resolution: usize) -> Result<(), InvalidConfig> {
         let (e, d) = (&self.encoder_widths, &self.decoder_widths);
         if e.is_empty() || e.len() != d.len() {
             return Err(
@@ -47,10 +48,12 @@ impl ConfidenceConfig {
             );
         }
         if self.groups == 0 || e.iter().chain(d).any(|&w| w == 0 || w % self.groups != 0) {
-            return Err(format!("confidence: every width must be a positive multiple of groups = {}", self.groups));
+            return Err(
+                format!("confidence: every width must be a positive multiple of groups = {}", self.groups).into()
+            );
         }
         if !resolution.is_multiple_of(1 << e.len()) {
-            return Err(format!("confidence: resolution {resolution} must divide by 2^{} levels", e.len()));
+            return Err(format!("confidence: resolution {resolution} must divide by 2^{} levels", e.len()).into());
         }
         Ok(())
     }

@@ -36,6 +36,7 @@ use burn::tensor::activation::relu;
 use burn::tensor::module::max_pool2d;
 use burn::tensor::ops::MaxPoolOptions;
 use burn::tensor::{Device, Tensor};
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -110,7 +111,7 @@ impl ResNetConfig {
         }
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         if self.in_channels == 0 {
             return Err("resnet: in_channels must be at least 1".into());
         }
@@ -118,10 +119,12 @@ impl ResNetConfig {
             return Err("resnet: width must be at least 1".into());
         }
         if self.blocks.len() != 4 || self.blocks.contains(&0) {
-            return Err(format!("resnet: blocks must be four counts, each at least 1 (got {:?})", self.blocks));
+            return Err(format!("resnet: blocks must be four counts, each at least 1 (got {:?})", self.blocks).into());
         }
         if !(0.0..=1.0).contains(&self.batch_norm_momentum) {
-            return Err(format!("resnet: batch_norm_momentum must be in [0, 1] (got {})", self.batch_norm_momentum));
+            return Err(
+                format!("resnet: batch_norm_momentum must be in [0, 1] (got {})", self.batch_norm_momentum).into()
+            );
         }
         Ok(())
     }

@@ -12,6 +12,7 @@ use burn::module::Module;
 use burn::nn::{Initializer, Linear, LinearConfig};
 use burn::tensor::activation::{leaky_relu, tanh};
 use burn::tensor::{Device, Tensor};
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
 /// LeakyReLU's negative slope (PyTorch's default).
@@ -63,7 +64,7 @@ impl SdNetConfig {
         }
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         self.resnet.validate()?;
         if self.resnet.in_channels != 3 {
             return Err("sdnet: resnet.in_channels must be 3 (sketch, mask, blank)".into());

@@ -19,6 +19,7 @@ use burn::tensor::activation::{relu, sigmoid};
 use burn::tensor::module::{interpolate, max_pool2d};
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions, MaxPoolOptions};
 use burn::tensor::{Device, Tensor};
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
 /// Output channel of the sketch.
@@ -111,13 +112,14 @@ fn bn_momentum() -> f64 {
 
 impl UNetConfig {
     /// The values a U-Net cannot be built with, as one message.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         if self.encoder_widths.len() != self.decoder_widths.len() + 1 || self.decoder_widths.is_empty() {
             return Err(format!(
                 "encoder_widths needs one value more than decoder_widths (got {} and {})",
                 self.encoder_widths.len(),
                 self.decoder_widths.len()
-            ));
+            )
+            .into());
         }
         if self.encoder_widths.iter().chain(&self.decoder_widths).any(|&w| w == 0) {
             return Err("widths must be positive".into());

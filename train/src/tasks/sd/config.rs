@@ -10,6 +10,7 @@ use crate::nets::sdnet::SdNetConfig;
 use crate::nets::unet::UNetConfig;
 use anyhow::{anyhow, Result};
 use rdsr_formats::frame::frame_cameras;
+use rdsr_formats::toml_file::InvalidConfig;
 use rdsr_npr::render::silhouette::{SilhouetteConfig, SilhouetteKind};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -126,10 +127,10 @@ impl SdConfig {
     }
 
     /// The values a run cannot work with, as one message.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         let m = &self.model;
         if m.resolution == 0 || 128 % m.resolution != 0 {
-            return Err(format!("model: resolution {} must divide the shards' 128", m.resolution));
+            return Err(format!("model: resolution {} must divide the shards' 128", m.resolution).into());
         }
         if m.template_level > 6 || !(m.template_radius > 0.0 && m.template_radius < CAMERA_DISTANCE - self.render.near)
         {
@@ -138,7 +139,7 @@ impl SdConfig {
         m.sdnet.validate()?;
         m.dm.validate().map_err(|e| format!("model.dm: {e}"))?;
         if !m.resolution.is_multiple_of(1 << m.dm.decoder_widths.len()) {
-            return Err(format!("model.dm: resolution {} must divide by 2^levels", m.resolution));
+            return Err(format!("model.dm: resolution {} must divide by 2^levels", m.resolution).into());
         }
         m.confidence.validate(m.resolution)?;
         if !(m.displacement_scale >= 0.0 && m.displacement_scale.is_finite()) {

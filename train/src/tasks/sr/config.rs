@@ -7,6 +7,7 @@
 use crate::engine::config::{DataConfig, TrainConfig};
 use crate::losses::sr::SrLossConfig;
 pub use crate::nets::unet::SrModelConfig;
+use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -33,12 +34,14 @@ impl SrConfig {
     }
 
     /// The values a run cannot work with, as one message.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidConfig> {
         let m = &self.model;
         m.unet.validate().map_err(|e| format!("model: {e}"))?;
         let div = 1usize << m.levels();
         if m.resolution == 0 || m.resolution % div != 0 {
-            return Err(format!("model: resolution {} must be a positive multiple of 2^levels = {div}", m.resolution));
+            return Err(
+                format!("model: resolution {} must be a positive multiple of 2^levels = {div}", m.resolution).into()
+            );
         }
         let t = &self.train;
         if t.batch_size == 0 {
@@ -99,7 +102,7 @@ mod tests {
         c.validate().unwrap();
         let mut bad = c.clone();
         bad.model.resolution = 30;
-        assert!(bad.validate().unwrap_err().contains("multiple of 2^levels = 4"));
+        assert!(bad.validate().unwrap_err().0.contains("multiple of 2^levels = 4"));
         let mut bad = c.clone();
         bad.model.unet.decoder_widths.push(4);
         assert!(bad.validate().is_err());
