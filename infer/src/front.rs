@@ -9,20 +9,20 @@
 
 use glam::{DVec2, DVec3};
 use rdsr_formats::camera::Pinhole;
-use rdsr_formats::frame::six_cameras;
+use rdsr_formats::frame::frame_cameras;
 use rdsr_formats::Camera;
 
 /// Image side in pixels.
 pub const SIZE: usize = 128;
-/// Distance from the eye to the look-at point.
-pub const DISTANCE: f64 = 3.0;
-/// Vertical (and horizontal) field of view in degrees.
-pub const FOV_Y_DEG: f64 = 50.0;
+/// Distance from the eye to the look-at point, and the vertical (and
+/// horizontal) field of view in degrees: the frame's, which
+/// `rdsr_formats::frame` owns.
+pub use rdsr_formats::frame::{CAMERA_DISTANCE as DISTANCE, FOV_Y_DEG};
 
 /// The six fixed cameras of the frame (front, back, left, right, top,
 /// bottom; the order of the shards' `sil0..sil5`).
 pub fn cameras() -> [Camera; 6] {
-    six_cameras(DISTANCE, FOV_Y_DEG, SIZE as u32, SIZE as u32)
+    frame_cameras(SIZE as u32)
 }
 
 /// The front camera (camera 0 of [`cameras`]).

@@ -116,7 +116,7 @@ pub fn preview(input: &image::DynamicImage, prepared: &Prepared, rows: &[MeshRow
         ("front", crate::front::camera()),
         ("three-quarter", orbit_camera(45.0, 25.0, size)),
         ("side (right)", orbit_camera(90.0, 0.0, size)),
-        ("top", rdsr_formats::frame::six_cameras(crate::front::DISTANCE, crate::front::FOV_Y_DEG, size, size)[4]),
+        ("top", rdsr_formats::frame::frame_cameras(size)[4]),
     ];
     let inputs: Vec<(String, RgbImage)> = vec![
         ("input".into(), input_panel(input)),

@@ -6,6 +6,15 @@
 use crate::nets::graph::Neighbours;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 
+/// Why a mesh cannot be a template.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TemplateError {
+    #[error("the mesh is empty")]
+    Empty,
+    #[error("face {face} refers to vertex {index}, but the mesh has {vertices}")]
+    FaceIndex { face: usize, index: u32, vertices: usize },
+}
+
 /// The template's fixed topology.
 #[derive(Debug, Clone)]
 pub struct Template {
@@ -34,16 +43,16 @@ impl Template {
     /// Any triangle mesh as a template (refinement's regularisers on its
     /// own topology): an index past the vertices is refused; the normal
     /// consistency pairs are the edges with exactly two faces.
-    pub fn from_mesh(positions: &[glam::DVec3], faces: &[[u32; 3]]) -> Result<Self, String> {
+    pub fn from_mesh(positions: &[glam::DVec3], faces: &[[u32; 3]]) -> Result<Self, TemplateError> {
         if positions.is_empty() || faces.is_empty() {
-            return Err("the mesh is empty".to_string());
+            return Err(TemplateError::Empty);
         }
-        if let Some((f, i)) = faces
+        if let Some((face, index)) = faces
             .iter()
             .enumerate()
             .find_map(|(f, t)| t.iter().find(|&&i| i as usize >= positions.len()).map(|&i| (f, i)))
         {
-            return Err(format!("face {f} refers to vertex {i}, but the mesh has {}", positions.len()));
+            return Err(TemplateError::FaceIndex { face, index, vertices: positions.len() });
         }
         let edges = edges_of(faces);
         let face_pairs = face_pairs(faces, &edges);

@@ -40,8 +40,7 @@ pub fn shards_median_extent(shards_dir: &Path, split: Option<&str>) -> anyhow::R
         if let Some(e) = mask_extent(&s.mask, s.width as usize) {
             extents.push(e as f64);
         }
-    })
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    })?;
     let n = extents.len();
     let m = median(&mut extents).ok_or_else(|| anyhow::anyhow!("{}: no sample with a mask", shards_dir.display()))?;
     Ok((m, n))

@@ -6,7 +6,7 @@
 use super::camera::PixelCamera;
 use super::silhouette::{self, MeshBatch, SilhouetteConfig};
 use super::zbuffer;
-use rdsr_formats::frame::six_cameras;
+use rdsr_formats::frame::frame_cameras;
 use rdsr_formats::rng::SplitMix64;
 use serde::Serialize;
 use std::time::Instant;
@@ -35,7 +35,7 @@ impl Workload {
                 vertices.extend([p.x * r, p.y * r, p.z * r]);
             }
         }
-        let cameras = six_cameras(3.0, 50.0, res, res).iter().take(views).map(PixelCamera::from_camera).collect();
+        let cameras = frame_cameras(res).iter().take(views).map(PixelCamera::from_camera).collect();
         Self { vertices, faces: sphere.faces, batch, cameras }
     }
 

@@ -75,7 +75,7 @@ pub fn render_object(entry: &ObjectEntry, out: &Path) -> Result<PathBuf> {
             samples.into_iter().filter_map(|s| s.get("sketch.png").map(|b| (s.key.clone(), b.to_vec()))).collect()
         }
         Err(_) if !sketches_path(out, &entry.object).exists() => HashMap::new(),
-        Err(e) => return Err(anyhow!("{e}")),
+        Err(e) => return Err(e.into()),
     };
     let mut writer = ShardWriter::new();
     for level in 0..LEVELS {
