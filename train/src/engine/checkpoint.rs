@@ -66,11 +66,12 @@ pub fn save<M: Module>(
         let mut f = std::fs::File::create(&p).with_context(|| format!("{}", p.display()))?;
         f.write_all(bytes).and_then(|_| f.sync_data()).with_context(|| format!("{}", p.display()))
     };
-    // `valid()` folds the pending BatchNorm running-statistics update into
-    // the stored value (Burn keeps the newest one per thread until the next
-    // update), without changing it; the record would lag one step otherwise.
-    // Each tensor's id is its position (super::ids), so identical runs write identical files.
-    let model_bytes = super::ids::numbered_record(model.valid())?;
+    // The record is of `model.valid()`, which folds the pending BatchNorm
+    // running-statistics update into the stored value (Burn keeps the newest
+    // one per thread until the next update), without changing it; the record
+    // would lag one step otherwise. The running statistics get their position
+    // as id (super::ids), so identical runs write identical files.
+    let model_bytes = super::ids::numbered_record(model)?;
     write("model.bpk", &model_bytes)?;
     let optim_bytes = super::ids::ordered_optimizer(optim)?;
     write("optimizer.bpk", &optim_bytes)?;

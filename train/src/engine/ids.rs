@@ -3,14 +3,15 @@
 //! RNG that no seed reaches), and a checkpoint records them, so two
 //! identical runs wrote different `model.bpk` and `optimizer.bpk`. The
 //! model's parameters are numbered by their position in visiting order
-//! right after `init` ([`number_params`]); a BatchNorm's running statistics
+//! right after `init` ([`number_params`]). A BatchNorm's running statistics
 //! (`RunningState`) keep the id they were drawn, because Burn's
 //! `RunningState::map` drops a mapper's id (and loading ignores the
-//! record's), so `model.bpk` is written with every tensor's position as its
-//! id ([`numbered_record`]). The positions count both kinds, so a
-//! parameter's id in the file is its id in memory, which `optimizer.bpk`
-//! keys its state by; that file's tensors are put in name order
-//! ([`ordered_optimizer`]), as Burn writes them in a hash map's order.
+//! record's), so `model.bpk` is written with their position as their id
+//! ([`numbered_record`]). The trained parameters keep their own id there:
+//! it is the key of their state in `optimizer.bpk` (a run resumed from a
+//! checkpoint of an earlier version has Burn's random ones), whose tensors
+//! are put in name order ([`ordered_optimizer`]), as Burn writes them in a
+//! hash map's order.
 
 use anyhow::{anyhow, Result};
 use burn::module::{Module, ModuleMapper, ModuleVisitor, Param, ParamId};
@@ -45,17 +46,22 @@ pub fn number_params<M: Module>(m: M) -> M {
     m.map(&mut Number(0))
 }
 
-/// Every tensor's record path (`a.b.c`, as Burn's records name them) and its position in visiting order.
+/// The record path (`a.b.c`, as Burn's records name them) of every tensor
+/// that takes no gradient (the running statistics), with its position in
+/// visiting order (the one [`number_params`] counts).
 #[derive(Default)]
 struct Positions {
     path: Vec<String>,
-    at: HashMap<String, u64>,
+    seen: u64,
+    untrained: HashMap<String, u64>,
 }
 
 impl Positions {
-    fn add(&mut self) {
-        let n = self.at.len() as u64 + 1;
-        self.at.insert(self.path.join("."), n);
+    fn add(&mut self, trained: bool) {
+        self.seen += 1;
+        if !trained {
+            self.untrained.insert(self.path.join("."), self.seen);
+        }
     }
 }
 
@@ -66,27 +72,30 @@ impl ModuleVisitor for Positions {
     fn exit_module(&mut self, _name: &str, _container: &str) {
         self.path.pop();
     }
-    fn visit_float<const D: usize>(&mut self, _p: &Param<Tensor<D>>) {
-        self.add();
+    fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+        self.add(p.val().is_require_grad());
     }
     fn visit_int<const D: usize>(&mut self, _p: &Param<Tensor<D, Int>>) {
-        self.add();
+        self.add(false);
     }
     fn visit_bool<const D: usize>(&mut self, _p: &Param<Tensor<D, Bool>>) {
-        self.add();
+        self.add(false);
     }
 }
 
-/// The burnpack bytes of `model`'s record, each tensor's id its position in
-/// visiting order (what [`number_params`] gave the parameters).
-pub fn numbered_record<M: Module>(model: M) -> Result<Vec<u8>> {
+/// The burnpack bytes of the record of the training model `model` (on the
+/// autodiff device, so that its trained parameters are the ones that take
+/// a gradient), taken of `model.valid()`: the trained parameters keep their
+/// ids, every other tensor's id is its position in visiting order.
+pub fn numbered_record<M: Module>(model: &M) -> Result<Vec<u8>> {
     let mut pos = Positions::default();
     model.visit(&mut pos);
-    let bytes = model.into_record().into_bytes().map_err(|e| anyhow!("saving the model: {e}"))?;
+    let bytes = model.valid().into_record().into_bytes().map_err(|e| anyhow!("saving the model: {e}"))?;
     rewrite(bytes, |tensors| {
         for t in tensors {
-            let id = pos.at.get(&t.name).ok_or_else(|| anyhow!("saving the model: no tensor {} in it", t.name))?;
-            t.param_id = Some(*id);
+            if let Some(&id) = pos.untrained.get(&t.name) {
+                t.param_id = Some(id);
+            }
         }
         Ok(())
     })
@@ -118,4 +127,72 @@ fn rewrite(bytes: burn::tensor::Bytes, f: impl FnOnce(&mut Vec<burn_pack::Tensor
         writer = writer.with_metadata(k, v);
     }
     Ok(writer.into_bytes().map_err(err)?.to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nets::unet::{SrModelConfig, SrNet, UNetConfig};
+    use burn::tensor::Device;
+
+    fn net(device: &Device) -> SrNet {
+        let unet = UNetConfig { encoder_widths: vec![2, 2, 2], decoder_widths: vec![2, 2], batch_norm_momentum: 0.1 };
+        SrNet::new(&SrModelConfig { resolution: 8, unet }, device)
+    }
+
+    /// Every tensor's path, in visiting order, with its id in memory.
+    struct Live(Vec<String>, Vec<(String, u64)>);
+    impl ModuleVisitor for Live {
+        fn enter_module(&mut self, name: &str, _container: &str) {
+            self.0.push(name.to_string());
+        }
+        fn exit_module(&mut self, _name: &str, _container: &str) {
+            self.0.pop();
+        }
+        fn visit_float<const D: usize>(&mut self, p: &Param<Tensor<D>>) {
+            self.1.push((self.0.join("."), p.id.val()));
+        }
+    }
+
+    fn live(m: &SrNet) -> Vec<(String, u64)> {
+        let mut v = Live(Vec::new(), Vec::new());
+        m.visit(&mut v);
+        v.1
+    }
+
+    /// Every tensor's name and id in a burnpack buffer.
+    fn written(bytes: Vec<u8>) -> HashMap<String, u64> {
+        let r = burn_pack::Reader::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes)).unwrap();
+        r.into_tensors().unwrap().into_iter().map(|t| (t.name.clone(), t.param_id.unwrap())).collect()
+    }
+
+    #[test]
+    fn trained_parameters_keep_their_ids_and_the_rest_get_positions() {
+        let device = Device::flex().autodiff();
+        // Burn's random ids, as a checkpoint of an earlier version has them:
+        // they key the optimiser's state, so the file must keep them.
+        let model = net(&device);
+        let file = written(numbered_record(&model).unwrap());
+        let mem = live(&model);
+        assert_eq!(file.len(), mem.len());
+        let mut running = 0;
+        for (k, (name, id)) in mem.iter().enumerate() {
+            if name.ends_with("running_mean") || name.ends_with("running_var") {
+                assert_eq!(file[name], k as u64 + 1, "{name}: its position");
+                running += 1;
+            } else {
+                assert_eq!(file[name], *id, "{name}: its own id");
+            }
+        }
+        assert!(running > 0);
+        // After number_params every id is a position, in memory and in the file.
+        let numbered = number_params(net(&device));
+        let file = written(numbered_record(&numbered).unwrap());
+        for (k, (name, id)) in live(&numbered).iter().enumerate() {
+            assert_eq!(file[name], k as u64 + 1, "{name}");
+            if !(name.ends_with("running_mean") || name.ends_with("running_var")) {
+                assert_eq!(*id, k as u64 + 1, "{name}");
+            }
+        }
+    }
 }
