@@ -35,9 +35,9 @@ pub fn load(
     backend: Backend,
 ) -> Result<Box<dyn Reconstruct>> {
     check(method, model)?;
-    Ok(match model {
-        Some(m) => Box::new(Learned::load(m, backend)?),
-        None if method == Method::Sphere => Box::new(Sphere),
-        None => Box::new(Inflation(inflation)),
+    Ok(match (method, model) {
+        (Method::Sdnet, Some(m)) => Box::new(Learned::load(m, backend)?),
+        (Method::Sphere, _) => Box::new(Sphere),
+        _ => Box::new(Inflation(inflation)),
     })
 }

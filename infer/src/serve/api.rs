@@ -192,7 +192,7 @@ const DRAIN_TIME: std::time::Duration = std::time::Duration::from_secs(5);
 ///   that writes its whole body before reading (Python's `urllib` and
 ///   `requests`) would otherwise get "broken pipe" from a connection closed
 ///   under it, and never see the status.
-async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Bytes, Response> {
+async fn read_body(headers: &HeaderMap, mut body: Body, limit: usize) -> Result<Bytes, Response> {
     let too_large = || {
         let mut r = error(
             StatusCode::PAYLOAD_TOO_LARGE,
@@ -206,7 +206,6 @@ async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Byte
     if expects && declared.is_some_and(|n| n > limit as u64) {
         return Err(too_large());
     }
-    let mut body = body;
     let mut kept: Vec<u8> = Vec::new();
     while let Some(frame) = body.frame().await {
         let frame = frame.map_err(|e| error(StatusCode::BAD_REQUEST, format!("reading the request body: {e}")))?;
