@@ -16,9 +16,10 @@ use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::{relu, sigmoid};
+use burn::backend::DispatchDevice;
 use burn::tensor::module::{interpolate, max_pool2d};
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions, MaxPoolOptions};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 use rdsr_formats::toml_file::InvalidConfig;
 use serde::{Deserialize, Serialize};
 
@@ -76,12 +77,68 @@ pub struct Up {
 
 /// Bilinear up-sampling by 2 with aligned corners (PyTorch's
 /// `Upsample(scale_factor=2, mode="bilinear", align_corners=True)`).
+///
+/// On flex, Burn's `interpolate` (its fastest form there). CubeCL's
+/// backends (wgpu, cuda) have no backward for it in Burn 0.22
+/// (tracel-ai/burn#3863), so there it is [`upsample2_separable`], whose
+/// backward is `select`'s scatter-add, which every backend has.
 pub fn upsample2(x: Tensor<4>) -> Tensor<4> {
+    if matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_)) {
+        upsample2_interpolate(x)
+    } else {
+        upsample2_separable(x)
+    }
+}
+
+/// [`upsample2`] by Burn's `interpolate`.
+pub fn upsample2_interpolate(x: Tensor<4>) -> Tensor<4> {
     let [_, _, h, w] = x.dims();
     interpolate(
         x,
         InterpolateOptions::new(InterpolateMode::Bilinear).with_align_corners(true).with_output_size([2 * h, 2 * w]),
     )
+}
+
+/// [`upsample2`] as two separable passes, rows then columns, each a
+/// `select` (a gather with fixed indices) and a fixed-weight blend. Equal
+/// to [`upsample2_interpolate`] within rounding: the unit test below holds
+/// it to 1e-6, forward and backward.
+pub fn upsample2_separable(x: Tensor<4>) -> Tensor<4> {
+    let x = upsample2_axis(x, 2);
+    upsample2_axis(x, 3)
+}
+
+/// One axis of [`upsample2`]: output `i` of `2n` blends inputs `lo[i]` and
+/// `lo[i] + 1` at the aligned-corners source `i (n - 1) / (2n - 1)`.
+fn upsample2_axis(x: Tensor<4>, dim: usize) -> Tensor<4> {
+    let n = x.dims()[dim];
+    let device = x.device();
+    let (lo, hi, frac) = upsample2_taps(n);
+    let mut shape = [1; 4];
+    shape[dim] = 2 * n;
+    let int = |v: Vec<i64>| Tensor::<1, Int>::from_data(TensorData::new(v, [2 * n]), &device);
+    let frac = Tensor::<1>::from_data(TensorData::new(frac, [2 * n]), &device).reshape(shape);
+    let a = x.clone().select(dim, int(lo));
+    let b = x.select(dim, int(hi));
+    a.clone() + (b - a) * frac
+}
+
+/// The taps of one axis of [`upsample2`] from `n` to `2n` samples: the
+/// lower and upper source index and the upper one's weight, per output.
+pub fn upsample2_taps(n: usize) -> (Vec<i64>, Vec<i64>, Vec<f32>) {
+    let m = 2 * n;
+    let scale = if m > 1 { (n - 1) as f64 / (m - 1) as f64 } else { 0.0 };
+    let mut lo = Vec::with_capacity(m);
+    let mut hi = Vec::with_capacity(m);
+    let mut frac = Vec::with_capacity(m);
+    for i in 0..m {
+        let src = i as f64 * scale;
+        let a = (src.floor() as usize).min(n - 1);
+        lo.push(a as i64);
+        hi.push((a + 1).min(n - 1) as i64);
+        frac.push((src - a as f64) as f32);
+    }
+    (lo, hi, frac)
 }
 
 impl Up {
@@ -282,6 +339,33 @@ mod tests {
             assert!((got - want).abs() < 1e-6, "{y:?}");
         }
         assert!((y[15] - 3.0).abs() < 1e-6);
+    }
+
+    /// The separable `upsample2` against Burn's `interpolate` (bilinear,
+    /// aligned corners) on flex, forward and backward (a weighted sum's gradient), at even,
+    /// odd and one-sample sides.
+    #[test]
+    fn upsample2_separable_equals_interpolate_forward_and_backward() {
+        let device = Device::flex().autodiff();
+        for [h, w] in [[8usize, 8], [5, 7], [1, 4], [16, 3]] {
+            let shape = [2, 3, h, w];
+            let x = ramp(shape, &device).require_grad();
+            let weight = ramp([2, 3, 2 * h, 2 * w], &device) - 0.5;
+            let y = upsample2_separable(x.clone());
+            let y_ref = upsample2_interpolate(x.clone());
+            let grads = (y.clone() * weight.clone()).sum().backward();
+            let gx = x.grad(&grads).unwrap();
+            let x2 = ramp(shape, &device).require_grad();
+            let grads_ref = (upsample2_interpolate(x2.clone()) * weight).sum().backward();
+            let gx_ref = x2.grad(&grads_ref).unwrap();
+            let close = |a: Vec<f32>, b: Vec<f32>, what: &str| {
+                assert_eq!(a.len(), b.len());
+                let worst = a.iter().zip(&b).map(|(a, b)| (a - b).abs() / (1.0 + b.abs())).fold(0.0f32, f32::max);
+                assert!(worst <= 1e-6, "{what} at {h}x{w}: {worst:e}");
+            };
+            close(y.into_data().try_to_vec::<f32>().unwrap(), y_ref.into_data().try_to_vec::<f32>().unwrap(), "forward");
+            close(gx.into_data().try_to_vec::<f32>().unwrap(), gx_ref.into_data().try_to_vec::<f32>().unwrap(), "backward");
+        }
     }
 
     #[test]
