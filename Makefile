@@ -174,11 +174,13 @@ $(VENV)/.done: tests/requirements.txt
 
 venv: $(VENV)/.done
 
-# The Rust tests, with the oracles' virtual environment installed meanwhile
-# (pip mostly downloads and unpacks), then the Python oracles.
+# The Rust tests and the Python oracles side by side (the oracles' venv and
+# the binaries first): neither keeps both cores busy alone (about 1.4 of 2
+# one after the other). Each one's output is printed whole when it ends
+# (--output-sync=target), so the two logs do not interleave.
 test:
-	+$(MAKE) --no-print-directory -j2 test-rust venv
-	+$(MAKE) --no-print-directory test-python
+	@echo "make test: the Rust tests and the Python oracles run side by side; each prints its log when it ends"
+	+$(MAKE) --no-print-directory -j2 --output-sync=target test-rust test-python
 
 # MAKEFLAGS cleared: under `make -j2 test` cargo would find make's jobserver
 # variables without its file descriptors (and warn); it schedules its own jobs.

@@ -10,7 +10,7 @@ use rdsr_train::engine::run::RunOptions;
 use rdsr_train::tasks::sd::{train, SdConfig, SdOptions, SdTask};
 use std::path::Path;
 
-const STEPS: usize = 200;
+const STEPS: usize = 80;
 
 #[test]
 fn small_preset_overfits_four_example_samples() {
