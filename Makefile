@@ -194,6 +194,15 @@ test-python: bins $(VENV)/.done
 # (slurmctld, slurmd, munged; apt-installs slurm-wlm and munge when missing;
 # needs root): data/example in 3 array tasks, a malformed mesh, a task killed
 # and resubmitted, each against make render's bytes (docs/slurm.md).
+# 3 SR-Net and 2 mesh-generator steps of the small presets on wgpu against
+# flex, every step's loss within 1e-4 (train/tests/it/wgpu.rs): on a GPU, or
+# on Mesa's software Vulkan driver (Debian's mesa-vulkan-drivers) without
+# one. Builds rdsr-train's tests with the wgpu feature (about 16 minutes of
+# 2 cores the first time, for CubeCL and wgpu); not part of `make test` yet.
+.PHONY: test-wgpu
+test-wgpu:
+	MAKEFLAGS= $(CARGO) test --release --locked -p rdsr-train --features wgpu --test it wgpu:: -- --nocapture
+
 .PHONY: test-slurm
 test-slurm: bins
 	tests/slurm/test.sh

@@ -5,6 +5,7 @@
 //! backend downloads LLVM at build time; `tests/bench/results/train.md`
 //! has the figures). GPU backends are cargo features: `wgpu`, `cuda`.
 
+use burn::backend::DispatchDevice;
 use burn::tensor::Device;
 use serde::Serialize;
 
@@ -44,4 +45,9 @@ impl Backend {
             Backend::Cuda => "cuda",
         }
     }
+}
+
+/// Whether `device` (with or without autodiff) is flex's.
+pub fn is_flex(device: &Device) -> bool {
+    matches!(device.clone().inner().as_dispatch(), DispatchDevice::Flex(_))
 }

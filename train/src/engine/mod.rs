@@ -117,6 +117,30 @@ pub trait Task: Sync {
     ) -> Result<Metrics>;
 }
 
+/// The device a task draws its random weights on: flex, with autodiff where
+/// `device` has it. Each backend's RNG draws other numbers from the same
+/// seed; weights drawn on flex and moved ([`on_device`]) make a run start
+/// from the same weights on flex, wgpu and cuda (seed this device).
+pub fn draw_device(device: &Device) -> Device {
+    let host = Device::flex();
+    if device.is_autodiff() {
+        host.autodiff()
+    } else {
+        host
+    }
+}
+
+/// `m` (built on [`draw_device`]) on `device`, every parameter drawn
+/// first ([`materialize`]); on flex, `m` itself.
+pub fn on_device<M: Module>(m: M, device: &Device) -> M {
+    let m = materialize(m);
+    if crate::backend::is_flex(device) {
+        m
+    } else {
+        m.fork(device)
+    }
+}
+
 /// Initialises every lazy parameter of a module (in visiting order), so
 /// that weights drawn after it do not depend on when it is first used.
 pub fn materialize<M: Module>(m: M) -> M {

@@ -261,7 +261,7 @@ impl<'a, T: Task> Session<'a, T> {
 
         let device = o.backend.device();
         let ad = device.clone().autodiff();
-        ad.seed(task.train_config().seed);
+        super::draw_device(&ad).seed(task.train_config().seed);
         let Init { model, frozen, provenance, warnings: init_warnings } = task.init(&ad)?;
         // Ids by position, not Burn's random draw: the same run writes the same checkpoints.
         let model = super::ids::number_params(model);

@@ -16,7 +16,6 @@ use burn::module::Module;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, PaddingConfig2d};
 use burn::tensor::activation::{relu, sigmoid};
-use burn::backend::DispatchDevice;
 use burn::tensor::module::{interpolate, max_pool2d};
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions, MaxPoolOptions};
 use burn::tensor::{Device, Int, Tensor, TensorData};
@@ -83,7 +82,7 @@ pub struct Up {
 /// (tracel-ai/burn#3863), so there it is [`upsample2_separable`], whose
 /// backward is `select`'s scatter-add, which every backend has.
 pub fn upsample2(x: Tensor<4>) -> Tensor<4> {
-    if matches!(x.device().inner().as_dispatch(), DispatchDevice::Flex(_)) {
+    if crate::backend::is_flex(&x.device()) {
         upsample2_interpolate(x)
     } else {
         upsample2_separable(x)

@@ -26,3 +26,5 @@ mod sd_overfit;
 mod sd_resume;
 mod shards_url;
 mod weights;
+#[cfg(feature = "wgpu")]
+mod wgpu;

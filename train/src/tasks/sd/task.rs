@@ -15,7 +15,7 @@ use crate::batch::TensorBatch;
 use crate::data::{HostBatch, Split};
 
 use crate::engine::run::{self, validation_batches, RunOptions, RunSummary};
-use crate::engine::{checkpoint, materialize, Init, Metrics, Task, Terms};
+use crate::engine::{checkpoint, draw_device, on_device, Init, Metrics, Task, Terms};
 use crate::host::{points, scalar, to_host};
 use crate::location::{level_meshes, Location};
 use crate::losses::sd::{masked_l1, sd_loss, Predicted, Targets, TERMS};
@@ -210,20 +210,23 @@ impl Task for SdTask {
         let mut warnings = Vec::new();
         // Weights in a fixed order: the model, then the frozen VGG16 (random
         // without a file), then the SR-Net checkpoint (loaded).
-        let (trunk, resnet_prov) = ResNet::from_config(&cfg.model.sdnet.resnet, device)?;
-        let mut model = SdModel::new(&cfg, device);
-        model.sd = SdNet::with_trunk(&cfg.model.sdnet, trunk, device);
-        let model = materialize(model);
+        // Drawn on the host (seeded by the session) and moved: the same
+        // weights on every backend.
+        let host = draw_device(device);
+        let (trunk, resnet_prov) = ResNet::from_config(&cfg.model.sdnet.resnet, &host)?;
+        let mut model = SdModel::new(&cfg, &host);
+        model.sd = SdNet::with_trunk(&cfg.model.sdnet, trunk, &host);
+        let model = on_device(model, device);
         if let Some(w) = &resnet_prov.warning {
             warnings.push(w.clone());
         }
         let v = cfg.loss.variant;
         let (vgg, vgg_prov): (Option<Vgg16Features>, Option<WeightsProvenance>) = if v.uses_srnet() {
-            let (vgg, prov) = Vgg16Features::from_config(&cfg.loss.vgg_weights, device)?;
+            let (vgg, prov) = Vgg16Features::from_config(&cfg.loss.vgg_weights, &host)?;
             if let Some(w) = &prov.warning {
                 warnings.push(w.clone());
             }
-            (Some(materialize(vgg).freeze()), Some(prov))
+            (Some(on_device(vgg, device).freeze()), Some(prov))
         } else {
             (None, None)
         };

@@ -7,7 +7,7 @@ use crate::batch::TensorBatch;
 use crate::data::{HostBatch, Split};
 use crate::engine::config::MissingSketch;
 use crate::engine::run::{self, validation_batches, RunOptions, RunSummary};
-use crate::engine::{materialize, Init, Metrics, Task, Terms};
+use crate::engine::{draw_device, on_device, Init, Metrics, Task, Terms};
 use crate::losses::sr::sr_loss;
 use crate::nets::unet::SrNet;
 use crate::nets::vgg::Vgg16Features;
@@ -38,13 +38,15 @@ impl SrTask {
 /// or not), initialised from the seed: the same calls in the same order
 /// give the same weights.
 pub fn build(cfg: &SrConfig, device: &Device) -> Result<(SrNet, Vgg16Features, WeightsProvenance)> {
-    device.seed(cfg.train.seed);
+    // Drawn on the host and moved: the same weights on every backend.
+    let host = draw_device(device);
+    host.seed(cfg.train.seed);
     // Burn initialises parameters lazily, at their first use: draw every
     // weight now, in a fixed order, so that the random VGG16 of a resumed run
     // (whose SR-Net weights are loaded, never drawn) is the same as the first.
-    let model = materialize(SrNet::new(&cfg.model, device));
-    let (vgg, prov) = Vgg16Features::from_config(&cfg.loss.vgg_weights, device)?;
-    Ok((model, materialize(vgg), prov))
+    let model = on_device(SrNet::new(&cfg.model, &host), device);
+    let (vgg, prov) = Vgg16Features::from_config(&cfg.loss.vgg_weights, &host)?;
+    Ok((model, on_device(vgg, device), prov))
 }
 
 /// Validation of `model` on (up to `val_max_samples` of) `split`, in manifest order.

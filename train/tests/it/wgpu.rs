@@ -1,0 +1,112 @@
+//! Training on a GPU backend: 3 SR-Net steps and 2 mesh-generator steps of
+//! the small presets (`configs/sr-small.toml`, `configs/sd-small.toml`) on
+//! Burn's wgpu backend, on whatever Vulkan driver the machine has (Mesa's
+//! software lavapipe, `mesa-vulkan-drivers`, where there is no GPU),
+//! against the same steps on flex: every step's loss within 1e-4
+//! (relative). Both runs draw their weights on the host (the same seed gives
+//! the same weights on every backend), so only the arithmetic differs.
+//! Built with the `wgpu` feature only (`make test-wgpu`); without a Vulkan
+//! adapter it says so and skips, or fails under `RDSR_REQUIRE_ALL=1`. Alone
+//! in its process (tests/support/alone.rs): Burn's device RNG is
+//! process-wide.
+
+use crate::common;
+
+use rdsr_train::backend::Backend;
+use rdsr_train::engine::run::RunOptions;
+use rdsr_train::tasks::sd::{self, SdConfig, SdOptions};
+use rdsr_train::tasks::sr::{self, SrConfig};
+use std::path::{Path, PathBuf};
+
+const SR_STEPS: usize = 3;
+const SD_STEPS: usize = 2;
+const TOLERANCE: f64 = 1e-4;
+
+/// Whether wgpu finds an adapter and runs a kernel on it (a missing driver
+/// panics inside Burn, which is caught here).
+fn wgpu_runs() -> Result<(), String> {
+    std::panic::catch_unwind(|| {
+        let d = Backend::Wgpu.device();
+        let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0, 3.0], &d);
+        t.sum().into_scalar::<f32>()
+    })
+    .map_err(|e| {
+        e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
+    })
+    .and_then(|s| if s == 6.0 { Ok(()) } else { Err(format!("1 + 2 + 3 gave {s}")) })
+}
+
+/// The loss column of a run's `steps.csv`.
+fn losses(run: &Path) -> Vec<f64> {
+    std::fs::read_to_string(run.join("steps.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect()
+}
+
+fn assert_same_losses(what: &str, flex: &Path, wgpu: &Path, steps: usize) {
+    let (a, b) = (losses(flex), losses(wgpu));
+    assert_eq!((a.len(), b.len()), (steps, steps), "{what}: steps.csv rows");
+    for (i, (a, b)) in a.iter().zip(&b).enumerate() {
+        let rel = (a - b).abs() / a.abs().max(1e-12);
+        eprintln!("{what} step {}: flex {a:.6}, wgpu {b:.6} (relative {rel:.1e})", i + 1);
+        assert!(rel <= TOLERANCE, "{what} step {}: flex {a}, wgpu {b}: relative {rel:e} > {TOLERANCE:e}", i + 1);
+    }
+}
+
+fn preset(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(name)
+}
+
+#[test]
+fn small_presets_train_on_wgpu_like_on_flex() {
+    if crate::alone::rerun_alone(module_path!(), "small_presets_train_on_wgpu_like_on_flex") {
+        return;
+    }
+    if let Err(why) = wgpu_runs() {
+        crate::skip::skip(&format!(
+            "wgpu finds no usable adapter ({why}); install a Vulkan driver (Debian: mesa-vulkan-drivers)"
+        ));
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let rendered = common::render_example(&dir.path().join("render"), "blob", "lumpy");
+    let keys: Vec<String> = [0, 5, 10, 14, 19, 23, 28, 33].iter().map(|v| format!("blob-lumpy_l0_v{v:02}")).collect();
+    let shards = common::repack(&rendered, &keys, dir.path());
+    std::os::unix::fs::symlink(dir.path().join("render/prep"), dir.path().join("prep")).unwrap();
+
+    // SR-Net: the small preset, validation (and a checkpoint) at the end only.
+    let mut cfg = SrConfig::read(&preset("sr-small.toml")).unwrap();
+    cfg.train.steps = SR_STEPS;
+    cfg.train.checkpoint_every = 0;
+    cfg.train.validate_every = 1000;
+    cfg.train.val_max_samples = 8;
+    let sr_run = |backend: Backend| {
+        let out = dir.path().join(format!("sr-{}", backend.name()));
+        let mut run = RunOptions::new(&shards, &out);
+        run.backend = backend;
+        sr::train(&sr::TrainOptions { config: cfg.clone(), run }).unwrap();
+        out
+    };
+    let (sr_flex, sr_wgpu) = (sr_run(Backend::Flex), sr_run(Backend::Wgpu));
+    assert_same_losses("SR-Net", &sr_flex, &sr_wgpu, SR_STEPS);
+
+    // The mesh generator on flex's SR-Net (frozen), both backends.
+    let mut cfg = SdConfig::read(&preset("sd-small.toml")).unwrap();
+    cfg.train.steps = SD_STEPS;
+    cfg.train.batch_size = 4;
+    cfg.train.checkpoint_every = 0;
+    cfg.train.validate_every = 1000;
+    cfg.train.val_max_samples = 4;
+    let sd_run = |backend: Backend| {
+        let out = dir.path().join(format!("sd-{}", backend.name()));
+        let mut run = RunOptions::new(&shards, &out);
+        run.backend = backend;
+        sd::train(&SdOptions { config: cfg.clone(), sr_run: Some(sr_flex.clone()), run }).unwrap();
+        out
+    };
+    let (sd_flex, sd_wgpu) = (sd_run(Backend::Flex), sd_run(Backend::Wgpu));
+    assert_same_losses("mesh generator", &sd_flex, &sd_wgpu, SD_STEPS);
+}
