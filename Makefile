@@ -169,7 +169,7 @@ gpu-check:
 $(VENV)/.done: tests/requirements.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip
-	$(VENV)/bin/pip install --quiet -r tests/requirements.txt
+	$(VENV)/bin/pip install --quiet --no-compile -r tests/requirements.txt
 	touch $@
 
 venv: $(VENV)/.done
@@ -188,7 +188,7 @@ test-rust:
 	MAKEFLAGS= $(CARGO) test --release --locked --workspace
 
 test-python: bins $(VENV)/.done
-	$(VENV)/bin/python -m pytest -q tests/oracle
+	$(VENV)/bin/python -m pytest -q --durations=8 tests/oracle
 
 # scripts/slurm/build-dataset.sh on a real one-node Slurm started here
 # (slurmctld, slurmd, munged; apt-installs slurm-wlm and munge when missing;
@@ -242,7 +242,7 @@ bench-fit: bins
 $(VENV_BENCH)/.done: tests/bench/requirements-train.txt
 	$(PYTHON) -m venv $(VENV_BENCH)
 	$(VENV_BENCH)/bin/pip install --quiet --upgrade pip
-	$(VENV_BENCH)/bin/pip install --quiet -r tests/bench/requirements-train.txt
+	$(VENV_BENCH)/bin/pip install --quiet --no-compile -r tests/bench/requirements-train.txt
 	touch $@
 
 # SR-Net step and inference times in Burn and PyTorch, data pipeline samples/s.
