@@ -31,8 +31,10 @@ def fast_off(data: bytes):
 
 def topology(v, f):
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    uniq, counts = np.unique(e, axis=0, return_counts=True)
     nv = len(v)
+    # Each undirected edge as one integer (a 1-D unique is ~20x faster than axis=0).
+    keys, counts = np.unique(e[:, 0] * nv + e[:, 1], return_counts=True)
+    uniq = np.stack([keys // nv, keys % nv], axis=1)
     g = coo_matrix((np.ones(len(uniq)), (uniq[:, 0], uniq[:, 1])), shape=(nv, nv))
     used = np.zeros(nv, bool)
     used[f.ravel()] = True

@@ -24,15 +24,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-/// Each float parameter's gradient, in visiting order (absent: empty).
-struct Grads<'a>(&'a GradientsParams, Vec<Vec<f32>>);
-impl ModuleVisitor for Grads<'_> {
-    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let g = self.0.get::<D>(param.id).map(|t| t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap());
-        self.1.push(g.unwrap_or_default());
-    }
-}
-
 /// The trainable parameters only: every float but BatchNorm's running statistics.
 struct Trainable(Vec<String>, Vec<f32>);
 impl ModuleVisitor for Trainable {
@@ -53,25 +44,6 @@ fn trainable<M: Module>(m: &M) -> Vec<f32> {
     let mut v = Trainable(Vec::new(), Vec::new());
     m.visit(&mut v);
     v.1
-}
-
-fn grads_of<M: Module>(m: &M, g: &GradientsParams) -> Vec<Vec<f32>> {
-    let mut v = Grads(g, Vec::new());
-    m.visit(&mut v);
-    v.1
-}
-
-/// |a - b| / |b|, the Euclidean norms over every parameter.
-fn rel_l2(a: &[Vec<f32>], b: &[Vec<f32>]) -> f64 {
-    let (mut d, mut s) = (0f64, 0f64);
-    for (x, y) in a.iter().zip(b) {
-        assert_eq!(x.len(), y.len());
-        for (p, q) in x.iter().zip(y) {
-            d += ((p - q) as f64).powi(2);
-            s += (*q as f64).powi(2);
-        }
-    }
-    (d / s.max(1e-300)).sqrt()
 }
 
 /// max |a - b| over max |b|, over every parameter.

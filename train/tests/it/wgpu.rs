@@ -12,10 +12,14 @@
 
 use crate::common;
 
+use burn::optim::GradientsParams;
+use common::{grads_of, rel_l2};
 use rdsr_train::backend::Backend;
+use rdsr_train::data::{Batches, EpochStream, Split, StreamOptions};
 use rdsr_train::engine::run::RunOptions;
+use rdsr_train::engine::{draw_device, Task};
 use rdsr_train::tasks::sd::{self, SdConfig, SdOptions};
-use rdsr_train::tasks::sr::{self, SrConfig};
+use rdsr_train::tasks::sr::{self, SrConfig, SrTask};
 use std::path::{Path, PathBuf};
 
 const SR_STEPS: usize = 3;
@@ -46,14 +50,44 @@ fn losses(run: &Path) -> Vec<f64> {
         .collect()
 }
 
-fn assert_same_losses(what: &str, flex: &Path, wgpu: &Path, steps: usize) {
+/// Every step's loss of the two runs, printed; the steps whose relative
+/// difference is over [`TOLERANCE`], as messages.
+fn compare_losses(what: &str, flex: &Path, wgpu: &Path, steps: usize) -> Vec<String> {
     let (a, b) = (losses(flex), losses(wgpu));
     assert_eq!((a.len(), b.len()), (steps, steps), "{what}: steps.csv rows");
+    let mut bad = Vec::new();
     for (i, (a, b)) in a.iter().zip(&b).enumerate() {
         let rel = (a - b).abs() / a.abs().max(1e-12);
-        eprintln!("{what} step {}: flex {a:.6}, wgpu {b:.6} (relative {rel:.1e})", i + 1);
-        assert!(rel <= TOLERANCE, "{what} step {}: flex {a}, wgpu {b}: relative {rel:e} > {TOLERANCE:e}", i + 1);
+        eprintln!("{what} step {}: flex {a:.7}, wgpu {b:.7} (relative {rel:.1e})", i + 1);
+        if rel > TOLERANCE {
+            bad.push(format!("{what} step {}: flex {a}, wgpu {b}: relative {rel:.2e} > {TOLERANCE:e}", i + 1));
+        }
     }
+    bad
+}
+
+/// SR-Net's loss and gradients of one batch from the run's initial
+/// weights on `backend`: the loss, and every parameter's gradient.
+fn sr_gradients(cfg: &SrConfig, shards: &Path, backend: Backend) -> (f64, Vec<Vec<f32>>) {
+    let task = SrTask::new(cfg.clone());
+    let ad = backend.device().autodiff();
+    draw_device(&ad).seed(cfg.train.seed);
+    let init = task.init(&ad).unwrap();
+    let split = Split::open(shards, "train").unwrap();
+    let r = cfg.model.resolution;
+    let opts = StreamOptions::new(&cfg.data, r, cfg.train.seed, false);
+    let batch = Batches::new(EpochStream::start(&split, &opts, 0, 0), cfg.train.batch_size, r).next().unwrap().unwrap();
+    let (loss, terms) = task.step(&init.model, &init.frozen, &batch).unwrap();
+    (terms.total(), grads_of(&init.model, &GradientsParams::from_grads(loss.backward(), &init.model)))
+}
+
+/// The share of gradient entries whose sign differs: Adam's first update is
+/// `lr * g / (|g| + eps)`, about `lr * sign(g)`, so each of them moves its
+/// weight by `2 lr` between the backends, however small `g` is.
+fn sign_flips(a: &[Vec<f32>], b: &[Vec<f32>]) -> (usize, usize) {
+    let pairs = a.iter().flatten().zip(b.iter().flatten());
+    let n = a.iter().map(Vec::len).sum();
+    (pairs.filter(|(x, y)| (x.signum() != y.signum()) && (**x != 0.0 || **y != 0.0)).count(), n)
 }
 
 fn preset(name: &str) -> PathBuf {
@@ -80,9 +114,28 @@ fn small_presets_train_on_wgpu_like_on_flex() {
     // SR-Net: the small preset, validation (and a checkpoint) at the end only.
     let mut cfg = SrConfig::read(&preset("sr-small.toml")).unwrap();
     cfg.train.steps = SR_STEPS;
+    if let Ok(lr) = std::env::var("LR_EXPERIMENT") { cfg.train.learning_rate = lr.parse().unwrap(); }
     cfg.train.checkpoint_every = 0;
     cfg.train.validate_every = 1000;
     cfg.train.val_max_samples = 8;
+    // One batch's loss and gradients (the forward and the backward alone).
+    let (loss_flex, g_flex) = sr_gradients(&cfg, &shards, Backend::Flex);
+    let (loss_wgpu, g_wgpu) = sr_gradients(&cfg, &shards, Backend::Wgpu);
+    let d_loss = (loss_flex - loss_wgpu).abs() / loss_flex.abs();
+    let d_grad = rel_l2(&g_wgpu, &g_flex);
+    let (flips, entries) = sign_flips(&g_wgpu, &g_flex);
+    eprintln!(
+        "SR-Net, one batch: loss flex {loss_flex:.7}, wgpu {loss_wgpu:.7} (relative {d_loss:.1e}); gradients \
+         relative L2 {d_grad:.2e}, {flips} of {entries} entries with another sign"
+    );
+    let mut bad = Vec::new();
+    if d_loss > 1e-6 {
+        bad.push(format!("SR-Net one batch: loss relative {d_loss:.2e} > 1e-6"));
+    }
+    if d_grad > TOLERANCE {
+        bad.push(format!("SR-Net one batch: gradients relative L2 {d_grad:.2e} > {TOLERANCE:e}"));
+    }
+
     let sr_run = |backend: Backend| {
         let out = dir.path().join(format!("sr-{}", backend.name()));
         let mut run = RunOptions::new(&shards, &out);
@@ -91,7 +144,7 @@ fn small_presets_train_on_wgpu_like_on_flex() {
         out
     };
     let (sr_flex, sr_wgpu) = (sr_run(Backend::Flex), sr_run(Backend::Wgpu));
-    assert_same_losses("SR-Net", &sr_flex, &sr_wgpu, SR_STEPS);
+    bad.extend(compare_losses("SR-Net", &sr_flex, &sr_wgpu, SR_STEPS));
 
     // The mesh generator on flex's SR-Net (frozen), both backends.
     let mut cfg = SdConfig::read(&preset("sd-small.toml")).unwrap();
@@ -108,5 +161,6 @@ fn small_presets_train_on_wgpu_like_on_flex() {
         out
     };
     let (sd_flex, sd_wgpu) = (sd_run(Backend::Flex), sd_run(Backend::Wgpu));
-    assert_same_losses("mesh generator", &sd_flex, &sd_wgpu, SD_STEPS);
+    bad.extend(compare_losses("mesh generator", &sd_flex, &sd_wgpu, SD_STEPS));
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
 }

@@ -5,6 +5,7 @@
 #![allow(dead_code)]
 
 use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor, TensorData};
 use rdsr_formats::camera::{Camera, CameraRecord};
 use rdsr_formats::hash::{json_sha256, sha256_hex};
@@ -271,3 +272,32 @@ pub fn tiny_sr_run_steps(shards: &Path, out: &Path, resolution: usize, steps: us
 
 pub const OBJECTS: [(&str, &str, usize); 4] =
     [("cat-a", "train", 7), ("cat-b", "train", 6), ("dog-c", "train", 5), ("dog-d", "val", 5)];
+
+/// Each float parameter's gradient, in visiting order (absent: empty).
+pub struct Grads<'a>(&'a GradientsParams, Vec<Vec<f32>>);
+impl ModuleVisitor for Grads<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let g = self.0.get::<D>(param.id).map(|t| t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap());
+        self.1.push(g.unwrap_or_default());
+    }
+}
+
+pub fn grads_of<M: Module>(m: &M, g: &GradientsParams) -> Vec<Vec<f32>> {
+    let mut v = Grads(g, Vec::new());
+    m.visit(&mut v);
+    v.1
+}
+
+/// |a - b| / |b|, the Euclidean norms over every parameter.
+pub fn rel_l2(a: &[Vec<f32>], b: &[Vec<f32>]) -> f64 {
+    let (mut d, mut s) = (0f64, 0f64);
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!(x.len(), y.len());
+        for (p, q) in x.iter().zip(y) {
+            d += ((p - q) as f64).powi(2);
+            s += (*q as f64).powi(2);
+        }
+    }
+    (d / s.max(1e-300)).sqrt()
+}
+
