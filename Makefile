@@ -9,6 +9,7 @@
 #   make train-sd             SD-Net, DM-Net and the confidence net (small preset, frozen SR-Net) -> OUT/runs/sd
 #   make reconstruct          train-sd, then the learned model, the inflation and the sphere on OUT's test split -> OUT/eval/
 #   make fourleg PSB=<MeshsegBenchmark-1.0.zip>   the four-legs model, trained and evaluated
+#   make test-wgpu            training on wgpu against flex (a Vulkan driver; not in make test)
 #   make bench | fuzz | fetch-psb | clean
 #
 # Each stage has one target per object (see mk/objects.mk), so `make -j2`
@@ -197,8 +198,9 @@ test-python: bins $(VENV)/.done
 # 3 SR-Net and 2 mesh-generator steps of the small presets on wgpu against
 # flex, every step's loss within 1e-4 (train/tests/it/wgpu.rs): on a GPU, or
 # on Mesa's software Vulkan driver (Debian's mesa-vulkan-drivers) without
-# one. Builds rdsr-train's tests with the wgpu feature (about 16 minutes of
+# one. Builds rdsr-train's tests with the wgpu feature (about 17 minutes of
 # 2 cores the first time, for CubeCL and wgpu); not part of `make test` yet.
+# The training test fails today (gradients 4.3e-3 apart, docs/gpu-check.md).
 .PHONY: test-wgpu
 test-wgpu:
 	MAKEFLAGS= $(CARGO) test --release --locked -p rdsr-train --features wgpu --test it wgpu:: -- --nocapture

@@ -94,6 +94,47 @@ fn preset(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(name)
 }
 
+/// Values and the gradient of `sum(w * f(x))` with respect to `x` on `device`.
+fn value_and_gradient(
+    f: impl Fn(burn::tensor::Tensor<4>) -> burn::tensor::Tensor<4>,
+    shape: [usize; 4],
+    device: &burn::tensor::Device,
+) -> (Vec<f32>, Vec<f32>) {
+    use burn::tensor::{Tensor, TensorData};
+    let n: usize = shape.iter().product();
+    let x: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
+    let x = Tensor::<4>::from_data(TensorData::new(x, shape), device).require_grad();
+    let y = f(x.clone());
+    let m: usize = y.dims().iter().product();
+    let w: Vec<f32> = (0..m).map(|i| ((i * 104729) % 997) as f32 / 997.0 - 0.5).collect();
+    let w = Tensor::<4>::from_data(TensorData::new(w, y.dims()), device);
+    let g = (y.clone() * w).sum().backward();
+    let gx = x.grad(&g).unwrap();
+    (y.into_data().try_to_vec::<f32>().unwrap(), gx.into_data().try_to_vec::<f32>().unwrap())
+}
+
+fn worst(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(a, b)| (a - b).abs() / (1.0 + b.abs())).fold(0.0, f32::max)
+}
+
+/// The U-Nets' up-sampling on wgpu (its separable form) against flex's
+/// `interpolate`, forward and backward, within 1e-5.
+#[test]
+fn upsample2_on_wgpu_matches_flex() {
+    if let Err(why) = wgpu_runs() {
+        crate::skip::skip(&format!("wgpu finds no usable adapter ({why})"));
+        return;
+    }
+    use rdsr_train::nets::unet::upsample2;
+    let shape = [2, 3, 8, 6];
+    let (y_flex, g_flex) = value_and_gradient(upsample2, shape, &Backend::Flex.device().autodiff());
+    let (y_wgpu, g_wgpu) = value_and_gradient(upsample2, shape, &Backend::Wgpu.device().autodiff());
+    let (dy, dg) = (worst(&y_wgpu, &y_flex), worst(&g_wgpu, &g_flex));
+    eprintln!("upsample2 wgpu vs flex: forward {dy:.1e}, backward {dg:.1e}");
+    assert!(dy <= 1e-5 && dg <= 1e-5, "upsample2 on wgpu: forward {dy:e}, backward {dg:e}");
+}
+
 #[test]
 fn small_presets_train_on_wgpu_like_on_flex() {
     if crate::alone::rerun_alone(module_path!(), "small_presets_train_on_wgpu_like_on_flex") {
@@ -114,7 +155,6 @@ fn small_presets_train_on_wgpu_like_on_flex() {
     // SR-Net: the small preset, validation (and a checkpoint) at the end only.
     let mut cfg = SrConfig::read(&preset("sr-small.toml")).unwrap();
     cfg.train.steps = SR_STEPS;
-    if let Ok(lr) = std::env::var("LR_EXPERIMENT") { cfg.train.learning_rate = lr.parse().unwrap(); }
     cfg.train.checkpoint_every = 0;
     cfg.train.validate_every = 1000;
     cfg.train.val_max_samples = 8;
