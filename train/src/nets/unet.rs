@@ -362,8 +362,16 @@ mod tests {
                 let worst = a.iter().zip(&b).map(|(a, b)| (a - b).abs() / (1.0 + b.abs())).fold(0.0f32, f32::max);
                 assert!(worst <= 1e-6, "{what} at {h}x{w}: {worst:e}");
             };
-            close(y.into_data().try_to_vec::<f32>().unwrap(), y_ref.into_data().try_to_vec::<f32>().unwrap(), "forward");
-            close(gx.into_data().try_to_vec::<f32>().unwrap(), gx_ref.into_data().try_to_vec::<f32>().unwrap(), "backward");
+            close(
+                y.into_data().try_to_vec::<f32>().unwrap(),
+                y_ref.into_data().try_to_vec::<f32>().unwrap(),
+                "forward",
+            );
+            close(
+                gx.into_data().try_to_vec::<f32>().unwrap(),
+                gx_ref.into_data().try_to_vec::<f32>().unwrap(),
+                "backward",
+            );
         }
     }
 

@@ -35,7 +35,10 @@ fn wgpu_runs() -> Result<(), String> {
         t.sum().into_scalar::<f32>()
     })
     .map_err(|e| {
-        e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
+        e.downcast_ref::<String>()
+            .cloned()
+            .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default()
     })
     .and_then(|s| if s == 6.0 { Ok(()) } else { Err(format!("1 + 2 + 3 gave {s}")) })
 }
@@ -203,4 +206,105 @@ fn small_presets_train_on_wgpu_like_on_flex() {
     let (sd_flex, sd_wgpu) = (sd_run(Backend::Flex), sd_run(Backend::Wgpu));
     bad.extend(compare_losses("mesh generator", &sd_flex, &sd_wgpu, SD_STEPS));
     assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// The ops under the U-Nets, one at a time on wgpu against flex: max-pool
+/// (also with ties), conv, BatchNorm and ReLU, forward and the input's
+/// gradient, within 1e-6; then conv + BatchNorm's weight gradients, within
+/// 1e-4 (relative L2; BatchNorm's backward subtracts means, and its
+/// cancellation leaves about 1e-5). Narrows down the training test's gap.
+#[test]
+fn single_ops_on_wgpu_match_flex() {
+    if let Err(why) = wgpu_runs() {
+        crate::skip::skip(&format!("wgpu finds no usable adapter ({why})"));
+        return;
+    }
+    use burn::nn::conv::Conv2dConfig;
+    use burn::nn::{BatchNormConfig, PaddingConfig2d};
+    use burn::tensor::module::max_pool2d;
+    use burn::tensor::ops::MaxPoolOptions;
+    use burn::tensor::Tensor;
+    let shape = [2, 4, 8, 8];
+    let ties = |x: Tensor<4>| max_pool2d((x * 4.0).round() / 4.0, MaxPoolOptions::new([2, 2]));
+    let pool = |x: Tensor<4>| max_pool2d(x, MaxPoolOptions::new([2, 2]));
+    let (a, ga) = value_and_gradient(pool, shape, &Backend::Flex.device().autodiff());
+    let (b, gb) = value_and_gradient(pool, shape, &Backend::Wgpu.device().autodiff());
+    let (f, g) = (worst(&b, &a), worst(&gb, &ga));
+    eprintln!("max-pool: forward {f:.1e}, input gradient {g:.1e}");
+    assert!(f <= 1e-6 && g <= 1e-6, "max-pool on wgpu: forward {f:e}, input gradient {g:e}");
+    let (a, ga) = value_and_gradient(ties, shape, &Backend::Flex.device().autodiff());
+    let (b, gb) = value_and_gradient(ties, shape, &Backend::Wgpu.device().autodiff());
+    let (f, g) = (worst(&b, &a), worst(&gb, &ga));
+    eprintln!("max-pool with ties: forward {f:.1e}, input gradient {g:.1e}");
+    assert!(f <= 1e-6 && g <= 1e-6, "max-pool with ties on wgpu: forward {f:e}, input gradient {g:e}");
+    for name in ["conv", "bn", "relu"] {
+        let run = |d: &burn::tensor::Device| {
+            draw_device(d).seed(3);
+            let host = draw_device(d);
+            let conv = rdsr_train::engine::on_device(
+                Conv2dConfig::new([4, 5], [3, 3]).with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1)).init(&host),
+                d,
+            );
+            let bn = rdsr_train::engine::on_device(BatchNormConfig::new(4).init(&host), d);
+            value_and_gradient(
+                |x| match name {
+                    "conv" => conv.forward(x),
+                    "bn" => bn.forward(x),
+                    _ => burn::tensor::activation::relu(x - 0.5),
+                },
+                shape,
+                d,
+            )
+        };
+        let (a, ga) = run(&Backend::Flex.device().autodiff());
+        let (b, gb) = run(&Backend::Wgpu.device().autodiff());
+        let (f, g) = (worst(&b, &a), worst(&gb, &ga));
+        eprintln!("{name}: forward {f:.1e}, input gradient {g:.1e}");
+        assert!(f <= 1e-6 && g <= 1e-6, "{name} on wgpu: forward {f:e}, input gradient {g:e}");
+    }
+    weight_gradients_on_wgpu_match_flex();
+}
+
+/// Conv (with and without bias) + BatchNorm: the conv weight's and
+/// BatchNorm's scale's gradients on wgpu against flex.
+fn weight_gradients_on_wgpu_match_flex() {
+    use burn::nn::conv::Conv2dConfig;
+    use burn::nn::{BatchNormConfig, PaddingConfig2d};
+    use burn::tensor::{Tensor, TensorData};
+    let shape = [8, 8, 16, 16];
+    for bias in [false, true] {
+        let run = |d: &burn::tensor::Device| {
+            let host = draw_device(d);
+            host.seed(3);
+            let conv = rdsr_train::engine::on_device(
+                Conv2dConfig::new([8, 16], [3, 3])
+                    .with_bias(bias)
+                    .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                    .init(&host),
+                d,
+            );
+            let bn = rdsr_train::engine::on_device(BatchNormConfig::new(16).init(&host), d);
+            let n: usize = shape.iter().product();
+            let x: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
+            let x = Tensor::<4>::from_data(TensorData::new(x, shape), d);
+            let y = bn.forward(conv.forward(x));
+            let m: usize = y.dims().iter().product();
+            let w: Vec<f32> = (0..m).map(|i| ((i * 104729) % 997) as f32 / 997.0 - 0.5).collect();
+            let w = Tensor::<4>::from_data(TensorData::new(w, y.dims()), d);
+            let g = (y * w).sum().backward();
+            let gw = conv.weight.val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap();
+            let gb = bn.gamma.val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap();
+            (gw, gb)
+        };
+        let (a, ga) = run(&Backend::Flex.device().autodiff());
+        let (b, gb) = run(&Backend::Wgpu.device().autodiff());
+        let l2 = |x: &[f32], y: &[f32]| {
+            let d: f64 = x.iter().zip(y).map(|(p, q)| ((p - q) as f64).powi(2)).sum();
+            let s: f64 = y.iter().map(|q| (*q as f64).powi(2)).sum();
+            (d / s).sqrt()
+        };
+        let (dw, dg) = (l2(&b, &a), l2(&gb, &ga));
+        eprintln!("conv (bias {bias}) + BatchNorm: weight gradient {dw:.1e}, scale gradient {dg:.1e} (relative L2)");
+        assert!(dw <= 1e-4 && dg <= 1e-4, "conv + BatchNorm on wgpu: weight gradient {dw:e}, scale {dg:e}");
+    }
 }

@@ -300,4 +300,3 @@ pub fn rel_l2(a: &[Vec<f32>], b: &[Vec<f32>]) -> f64 {
     }
     (d / s.max(1e-300)).sqrt()
 }
-
