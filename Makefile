@@ -191,10 +191,6 @@ test-rust:
 test-python: bins $(VENV)/.done
 	$(VENV)/bin/python -m pytest -q --durations=8 tests/oracle
 
-# scripts/slurm/build-dataset.sh on a real one-node Slurm started here
-# (slurmctld, slurmd, munged; apt-installs slurm-wlm and munge when missing;
-# needs root): data/example in 3 array tasks, a malformed mesh, a task killed
-# and resubmitted, each against make render's bytes (docs/slurm.md).
 # 3 SR-Net and 2 mesh-generator steps of the small presets on wgpu against
 # flex, every step's loss within 1e-4 (train/tests/it/wgpu.rs): on a GPU, or
 # on Mesa's software Vulkan driver (Debian's mesa-vulkan-drivers) without
@@ -205,6 +201,10 @@ test-python: bins $(VENV)/.done
 test-wgpu:
 	MAKEFLAGS= $(CARGO) test --release --locked -p rdsr-train --features wgpu --test it wgpu:: -- --nocapture
 
+# scripts/slurm/build-dataset.sh on a real one-node Slurm started here
+# (slurmctld, slurmd, munged; apt-installs slurm-wlm and munge when missing;
+# needs root): data/example in 3 array tasks, a malformed mesh, a task killed
+# and resubmitted, each against make render's bytes (docs/slurm.md).
 .PHONY: test-slurm
 test-slurm: bins
 	tests/slurm/test.sh

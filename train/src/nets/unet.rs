@@ -124,7 +124,7 @@ fn upsample2_axis(x: Tensor<4>, dim: usize) -> Tensor<4> {
 
 /// The taps of one axis of [`upsample2`] from `n` to `2n` samples: the
 /// lower and upper source index and the upper one's weight, per output.
-pub fn upsample2_taps(n: usize) -> (Vec<i64>, Vec<i64>, Vec<f32>) {
+fn upsample2_taps(n: usize) -> (Vec<i64>, Vec<i64>, Vec<f32>) {
     let m = 2 * n;
     let scale = if m > 1 { (n - 1) as f64 / (m - 1) as f64 } else { 0.0 };
     let mut lo = Vec::with_capacity(m);

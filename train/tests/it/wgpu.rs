@@ -12,12 +12,18 @@
 
 use crate::common;
 
+use burn::nn::conv::Conv2dConfig;
+use burn::nn::{BatchNormConfig, PaddingConfig2d};
 use burn::optim::GradientsParams;
+use burn::tensor::activation::relu;
+use burn::tensor::module::max_pool2d;
+use burn::tensor::ops::MaxPoolOptions;
+use burn::tensor::{Device, Tensor, TensorData};
 use common::{grads_of, rel_l2};
 use rdsr_train::backend::Backend;
 use rdsr_train::data::{Batches, EpochStream, Split, StreamOptions};
 use rdsr_train::engine::run::RunOptions;
-use rdsr_train::engine::{draw_device, Task};
+use rdsr_train::engine::{draw_device, on_device, Task};
 use rdsr_train::tasks::sd::{self, SdConfig, SdOptions};
 use rdsr_train::tasks::sr::{self, SrConfig, SrTask};
 use std::path::{Path, PathBuf};
@@ -31,7 +37,7 @@ const TOLERANCE: f64 = 1e-4;
 fn wgpu_runs() -> Result<(), String> {
     std::panic::catch_unwind(|| {
         let d = Backend::Wgpu.device();
-        let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0, 3.0], &d);
+        let t = Tensor::<1>::from_floats([1.0, 2.0, 3.0], &d);
         t.sum().into_scalar::<f32>()
     })
     .map_err(|e| {
@@ -97,21 +103,28 @@ fn preset(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(name)
 }
 
-/// Values and the gradient of `sum(w * f(x))` with respect to `x` on `device`.
-fn value_and_gradient(
-    f: impl Fn(burn::tensor::Tensor<4>) -> burn::tensor::Tensor<4>,
-    shape: [usize; 4],
-    device: &burn::tensor::Device,
-) -> (Vec<f32>, Vec<f32>) {
-    use burn::tensor::{Tensor, TensorData};
+/// A deterministic input of `shape` in [0, 1) on `device`.
+fn ramp(shape: [usize; 4], device: &Device) -> Tensor<4> {
     let n: usize = shape.iter().product();
-    let x: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
-    let x = Tensor::<4>::from_data(TensorData::new(x, shape), device).require_grad();
-    let y = f(x.clone());
-    let m: usize = y.dims().iter().product();
+    let v: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
+    Tensor::from_data(TensorData::new(v, shape), device)
+}
+
+/// `sum(w * y)` for fixed weights `w` in [-0.5, 0.5): a scalar whose
+/// gradient reaches every entry of `y` with a different weight.
+fn weighted_sum(y: Tensor<4>) -> Tensor<1> {
+    let dims = y.dims();
+    let m: usize = dims.iter().product();
     let w: Vec<f32> = (0..m).map(|i| ((i * 104729) % 997) as f32 / 997.0 - 0.5).collect();
-    let w = Tensor::<4>::from_data(TensorData::new(w, y.dims()), device);
-    let g = (y.clone() * w).sum().backward();
+    let w = Tensor::<4>::from_data(TensorData::new(w, dims), &y.device());
+    (y * w).sum()
+}
+
+/// Values and the gradient of [`weighted_sum`]`(f(x))` with respect to `x` on `device`.
+fn value_and_gradient(f: impl Fn(Tensor<4>) -> Tensor<4>, shape: [usize; 4], device: &Device) -> (Vec<f32>, Vec<f32>) {
+    let x = ramp(shape, device).require_grad();
+    let y = f(x.clone());
+    let g = weighted_sum(y.clone()).backward();
     let gx = x.grad(&g).unwrap();
     (y.into_data().try_to_vec::<f32>().unwrap(), gx.into_data().try_to_vec::<f32>().unwrap())
 }
@@ -219,38 +232,25 @@ fn single_ops_on_wgpu_match_flex() {
         crate::skip::skip(&format!("wgpu finds no usable adapter ({why})"));
         return;
     }
-    use burn::nn::conv::Conv2dConfig;
-    use burn::nn::{BatchNormConfig, PaddingConfig2d};
-    use burn::tensor::module::max_pool2d;
-    use burn::tensor::ops::MaxPoolOptions;
-    use burn::tensor::Tensor;
     let shape = [2, 4, 8, 8];
-    let ties = |x: Tensor<4>| max_pool2d((x * 4.0).round() / 4.0, MaxPoolOptions::new([2, 2]));
-    let pool = |x: Tensor<4>| max_pool2d(x, MaxPoolOptions::new([2, 2]));
-    let (a, ga) = value_and_gradient(pool, shape, &Backend::Flex.device().autodiff());
-    let (b, gb) = value_and_gradient(pool, shape, &Backend::Wgpu.device().autodiff());
-    let (f, g) = (worst(&b, &a), worst(&gb, &ga));
-    eprintln!("max-pool: forward {f:.1e}, input gradient {g:.1e}");
-    assert!(f <= 1e-6 && g <= 1e-6, "max-pool on wgpu: forward {f:e}, input gradient {g:e}");
-    let (a, ga) = value_and_gradient(ties, shape, &Backend::Flex.device().autodiff());
-    let (b, gb) = value_and_gradient(ties, shape, &Backend::Wgpu.device().autodiff());
-    let (f, g) = (worst(&b, &a), worst(&gb, &ga));
-    eprintln!("max-pool with ties: forward {f:.1e}, input gradient {g:.1e}");
-    assert!(f <= 1e-6 && g <= 1e-6, "max-pool with ties on wgpu: forward {f:e}, input gradient {g:e}");
-    for name in ["conv", "bn", "relu"] {
-        let run = |d: &burn::tensor::Device| {
-            draw_device(d).seed(3);
+    for name in ["max-pool", "max-pool with ties", "conv", "BatchNorm", "ReLU"] {
+        let run = |d: &Device| {
             let host = draw_device(d);
-            let conv = rdsr_train::engine::on_device(
+            host.seed(3);
+            let conv = on_device(
                 Conv2dConfig::new([4, 5], [3, 3]).with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1)).init(&host),
                 d,
             );
-            let bn = rdsr_train::engine::on_device(BatchNormConfig::new(4).init(&host), d);
+            let bn = on_device(BatchNormConfig::new(4).init(&host), d);
+            let pool = |x: Tensor<4>| max_pool2d(x, MaxPoolOptions::new([2, 2]));
             value_and_gradient(
                 |x| match name {
+                    "max-pool" => pool(x),
+                    // Quarters only: windows with equal values.
+                    "max-pool with ties" => pool((x * 4.0).round() / 4.0),
                     "conv" => conv.forward(x),
-                    "bn" => bn.forward(x),
-                    _ => burn::tensor::activation::relu(x - 0.5),
+                    "BatchNorm" => bn.forward(x),
+                    _ => relu(x - 0.5),
                 },
                 shape,
                 d,
@@ -268,42 +268,23 @@ fn single_ops_on_wgpu_match_flex() {
 /// Conv (with and without bias) + BatchNorm: the conv weight's and
 /// BatchNorm's scale's gradients on wgpu against flex.
 fn weight_gradients_on_wgpu_match_flex() {
-    use burn::nn::conv::Conv2dConfig;
-    use burn::nn::{BatchNormConfig, PaddingConfig2d};
-    use burn::tensor::{Tensor, TensorData};
     let shape = [8, 8, 16, 16];
     for bias in [false, true] {
-        let run = |d: &burn::tensor::Device| {
+        let run = |d: &Device| {
             let host = draw_device(d);
             host.seed(3);
-            let conv = rdsr_train::engine::on_device(
-                Conv2dConfig::new([8, 16], [3, 3])
-                    .with_bias(bias)
-                    .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
-                    .init(&host),
-                d,
-            );
-            let bn = rdsr_train::engine::on_device(BatchNormConfig::new(16).init(&host), d);
-            let n: usize = shape.iter().product();
-            let x: Vec<f32> = (0..n).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
-            let x = Tensor::<4>::from_data(TensorData::new(x, shape), d);
-            let y = bn.forward(conv.forward(x));
-            let m: usize = y.dims().iter().product();
-            let w: Vec<f32> = (0..m).map(|i| ((i * 104729) % 997) as f32 / 997.0 - 0.5).collect();
-            let w = Tensor::<4>::from_data(TensorData::new(w, y.dims()), d);
-            let g = (y * w).sum().backward();
+            let conv =
+                Conv2dConfig::new([8, 16], [3, 3]).with_bias(bias).with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1));
+            let conv = on_device(conv.init(&host), d);
+            let bn = on_device(BatchNormConfig::new(16).init(&host), d);
+            let g = weighted_sum(bn.forward(conv.forward(ramp(shape, d)))).backward();
             let gw = conv.weight.val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap();
             let gb = bn.gamma.val().grad(&g).unwrap().into_data().try_to_vec::<f32>().unwrap();
-            (gw, gb)
+            (vec![gw], vec![gb])
         };
         let (a, ga) = run(&Backend::Flex.device().autodiff());
         let (b, gb) = run(&Backend::Wgpu.device().autodiff());
-        let l2 = |x: &[f32], y: &[f32]| {
-            let d: f64 = x.iter().zip(y).map(|(p, q)| ((p - q) as f64).powi(2)).sum();
-            let s: f64 = y.iter().map(|q| (*q as f64).powi(2)).sum();
-            (d / s).sqrt()
-        };
-        let (dw, dg) = (l2(&b, &a), l2(&gb, &ga));
+        let (dw, dg) = (rel_l2(&b, &a), rel_l2(&gb, &ga));
         eprintln!("conv (bias {bias}) + BatchNorm: weight gradient {dw:.1e}, scale gradient {dg:.1e} (relative L2)");
         assert!(dw <= 1e-4 && dg <= 1e-4, "conv + BatchNorm on wgpu: weight gradient {dw:e}, scale {dg:e}");
     }
